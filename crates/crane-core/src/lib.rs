@@ -1,0 +1,26 @@
+//! Plain types shared by the crane simulation and every planner.
+//!
+//! `crane-core` holds what all parts of the toolkit agree on and nothing that steps
+//! physics, learns or solves: the validated [`Scenario`] (read from TOML), the crane's
+//! kinematics read from a URDF ([`CraneSpec`]), the static world as parry shapes
+//! ([`StaticScene`], the one definition of obstacle geometry that the simulation and
+//! the planners both use), and the episode vocabulary ([`Task`], [`Action`],
+//! [`Observation`], [`Outcome`]).
+//!
+//! Frame and units everywhere: metres, seconds, radians unless a name says `_deg`;
+//! world frame z up, x forward along the truck, the crane's slew axis at x = y = 0.
+
+pub mod crane;
+pub mod episode;
+pub mod error;
+pub mod geometry;
+pub mod scenario;
+
+pub use crane::{Actuator, CraneSpec, IkSolution, JointLimit, JointPos, LinkFrame};
+pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task};
+pub use error::{CraneError, ScenarioError};
+pub use geometry::{SceneItem, SceneKind, StaticScene};
+pub use glamx::DVec3;
+pub use scenario::{
+    LidarSpec, Limits, PayloadSpec, RewardSpec, RopeSpec, Scenario, StartSurface, TargetRegion,
+};

@@ -1,0 +1,640 @@
+//! Scenario files: TOML parsed into file structs (unknown fields rejected), then
+//! validated into a [`Scenario`]. Every error names the file, the field and the problem.
+
+use std::path::{Path, PathBuf};
+
+use glamx::{DVec3, Pose3, Quat};
+use parry3d::shape::SharedShape;
+use serde::Deserialize;
+
+use crate::crane::CraneSpec;
+use crate::error::ScenarioError;
+use crate::geometry::{
+    SceneItem, SceneKind, StaticScene, ground_item, load_obj_trimesh, pose_xyz_yaw, truck_items,
+    z_axis_fix, z_cylinder,
+};
+
+// ---------------------------------------------------------------- file structs
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    name: String,
+    description: String,
+    task: TaskKind,
+    episodes: u32,
+    seed: u64,
+    crane: CraneFile,
+    rope: RopeSpec,
+    hook: HookSpec,
+    payload: PayloadFile,
+    target: TargetFile,
+    limits: Limits,
+    reward: RewardSpec,
+    lidar: LidarSpec,
+    #[serde(default)]
+    obstacles: Vec<ObstacleFile>,
+    #[serde(default)]
+    environment: Vec<ObstacleFile>,
+    #[serde(default)]
+    planners: toml::Table,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CraneFile {
+    urdf: PathBuf,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PayloadFile {
+    length_m: f64,
+    radius_m: f64,
+    mass_kg: f64,
+    start: [f64; 3],
+    #[serde(default)]
+    yaw_deg: f64,
+    start_surface: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TargetFile {
+    center: [f64; 3],
+    half_extents: [f64; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+enum ObstacleFile {
+    Box {
+        name: String,
+        center: [f64; 3],
+        size: [f64; 3],
+        #[serde(default)]
+        yaw_deg: f64,
+    },
+    Cylinder {
+        name: String,
+        center: [f64; 3],
+        radius: f64,
+        height: f64,
+    },
+    Mesh {
+        name: String,
+        file: PathBuf,
+        position: [f64; 3],
+        #[serde(default)]
+        yaw_deg: f64,
+        #[serde(default = "one")]
+        scale: f64,
+    },
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+// ---------------------------------------------------------------- validated types
+
+/// Loading (ground to truck bed) or unloading (bed to ground).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    /// From the ground onto the truck bed.
+    Loading,
+    /// From the truck bed onto the ground.
+    Unloading,
+}
+
+/// The hoist rope: a chain of rigid links.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RopeSpec {
+    /// Length from the boom tip to the hook (m).
+    pub length_m: f64,
+    /// Number of rigid links.
+    pub links: u32,
+    /// Radius of each link's capsule (m).
+    pub radius_m: f64,
+    /// Mass per metre (kg/m).
+    pub mass_per_m_kg: f64,
+}
+
+/// The hook, a ball under the rope, and the sling to the payload.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HookSpec {
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// Radius of the hook's ball (m).
+    pub radius_m: f64,
+    /// Sling height from the hook's bottom down to the payload's top (m).
+    pub sling_m: f64,
+}
+
+/// The payload: a cylindrical timber column slung level at its centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PayloadSpec {
+    /// Length (m).
+    pub length_m: f64,
+    /// Radius (m).
+    pub radius_m: f64,
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// Centre at the start, resting on the start surface (m).
+    pub start: DVec3,
+    /// Heading of the column's axis about z (rad; 0 = along x).
+    pub yaw_rad: f64,
+}
+
+impl PayloadSpec {
+    /// The payload's shape (a parry cylinder, axis on local y).
+    pub fn shape(&self) -> SharedShape {
+        SharedShape::cylinder((self.length_m * 0.5) as f32, self.radius_m as f32)
+    }
+
+    /// The pose of [`Self::shape`] for a level column centred at `center` with heading `yaw`.
+    pub fn pose_at(&self, center: DVec3, yaw_rad: f64) -> Pose3 {
+        // parry's cylinder axis is y; the column lies along x rotated by yaw.
+        let rot = Quat::from_rotation_z((yaw_rad - std::f64::consts::FRAC_PI_2) as f32);
+        Pose3::from_parts(center.as_vec3(), rot)
+    }
+}
+
+/// Which surface the payload starts on: contact with it is allowed until lift-off.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StartSurface(pub String);
+
+/// The region the episode's target is drawn from: a horizontal rectangle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetRegion {
+    /// Centre of the rectangle; its z is the target height of the payload centre (m).
+    pub center: DVec3,
+    /// Half extents in x and y (m).
+    pub half_extents: [f64; 2],
+}
+
+impl TargetRegion {
+    /// An n x n grid of points over the region, corners included.
+    pub fn grid(&self, n: usize) -> Vec<DVec3> {
+        let n = n.max(2);
+        let mut out = Vec::with_capacity(n * n);
+        for i in 0..n {
+            for j in 0..n {
+                let u = -1.0 + 2.0 * i as f64 / (n - 1) as f64;
+                let v = -1.0 + 2.0 * j as f64 / (n - 1) as f64;
+                out.push(
+                    self.center
+                        + DVec3::new(u * self.half_extents[0], v * self.half_extents[1], 0.0),
+                );
+            }
+        }
+        out
+    }
+}
+
+/// Episode limits and the control period.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Control period: one `Env::step` (s).
+    pub control_period_s: f64,
+    /// Physics steps per control period.
+    pub physics_substeps: u32,
+    /// N_step: control steps before the episode is truncated.
+    pub max_steps: u32,
+    /// theta_thr: the largest allowed swing angle (deg); beyond it the episode ends.
+    pub theta_thr_deg: f64,
+    /// The payload centre within this distance of the target counts as reached (m).
+    pub reach_tol_m: f64,
+    /// Largest boom-tip increment per control step, per axis (m).
+    pub max_tip_step_m: f64,
+}
+
+impl Limits {
+    /// theta_thr in radians.
+    pub fn theta_thr_rad(&self) -> f64 {
+        self.theta_thr_deg.to_radians()
+    }
+}
+
+/// The reward parameters p1..p5 of the paper's Table 2.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardSpec {
+    /// p1 > 0: scale of the closeness reward p1 * 2^-|L|.
+    pub p1: f64,
+    /// p2 < 0: scale of the swing penalty p2 * theta / theta_thr.
+    pub p2: f64,
+    /// p3 < 0: the per-step time penalty.
+    pub p3: f64,
+    /// p4 < 0: the collision penalty.
+    pub p4: f64,
+    /// p5 > 0: the reward for reaching the target.
+    pub p5: f64,
+}
+
+/// The lidar on the hook.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LidarSpec {
+    /// Range (m): the warning fires when any ray hits within it.
+    pub range_m: f64,
+    /// Rays per elevation ring, evenly spread in azimuth.
+    pub azimuths: u32,
+    /// Elevations of the rings (deg, 0 = horizontal, negative = downward).
+    pub elevations_deg: Vec<f64>,
+    /// Add one ray straight down.
+    pub down_ray: bool,
+}
+
+impl LidarSpec {
+    /// Unit ray directions in the world frame (the lidar does not turn with the hook).
+    pub fn directions(&self) -> Vec<DVec3> {
+        let mut dirs = Vec::new();
+        for e in &self.elevations_deg {
+            let (se, ce) = e.to_radians().sin_cos();
+            for k in 0..self.azimuths {
+                let a = std::f64::consts::TAU * f64::from(k) / f64::from(self.azimuths);
+                dirs.push(DVec3::new(ce * a.cos(), ce * a.sin(), se));
+            }
+        }
+        if self.down_ray {
+            dirs.push(DVec3::NEG_Z);
+        }
+        dirs
+    }
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Short name (`loading_fence`).
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// The file it was read from.
+    pub source: PathBuf,
+    /// Loading or unloading.
+    pub task: TaskKind,
+    /// Evaluation episodes (targets) in a benchmark run.
+    pub episodes: u32,
+    /// Base seed of the evaluation targets.
+    pub seed: u64,
+    /// The crane.
+    pub crane: CraneSpec,
+    /// The hoist rope.
+    pub rope: RopeSpec,
+    /// The hook and sling.
+    pub hook: HookSpec,
+    /// The payload.
+    pub payload: PayloadSpec,
+    /// The surface the payload starts on (a truck link name, or `ground`).
+    pub start_surface: StartSurface,
+    /// Where targets are drawn.
+    pub target: TargetRegion,
+    /// Limits and control period.
+    pub limits: Limits,
+    /// Reward parameters.
+    pub reward: RewardSpec,
+    /// The hook lidar.
+    pub lidar: LidarSpec,
+    /// Obstacles, environment, truck and ground as parry shapes.
+    pub scene: StaticScene,
+    /// Raw `[planners.<name>]` tables, parsed by each planner's `Config`.
+    pub planners: toml::Table,
+}
+
+impl Scenario {
+    /// Distance from the boom tip down to the payload centre with the rope hanging
+    /// straight: rope, hook ball, sling and the payload's radius (m).
+    pub fn hang_m(&self) -> f64 {
+        self.rope.length_m + 2.0 * self.hook.radius_m + self.hook.sling_m + self.payload.radius_m
+    }
+
+    /// The boom tip that holds the payload centre at `payload_center` (rope straight).
+    pub fn tip_for(&self, payload_center: DVec3) -> DVec3 {
+        payload_center + DVec3::Z * self.hang_m()
+    }
+
+    /// The directory of the scenario files shipped with this repository.
+    pub fn shipped_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+    }
+
+    /// Loads a shipped scenario by name (`loading_fence`).
+    pub fn by_name(name: &str) -> Result<Scenario, ScenarioError> {
+        Self::load(&Self::shipped_dir().join(format!("{name}.toml")))
+    }
+
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Parses and validates scenario text; `path` names the file in errors and is the
+    /// base of relative asset paths.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1)
+                .unwrap_or(0);
+            ScenarioError::Parse {
+                file: path.to_path_buf(),
+                line,
+                message: e.message().to_string(),
+            }
+        })?;
+        Validator { path }.validate(file)
+    }
+}
+
+struct Validator<'a> {
+    path: &'a Path,
+}
+
+impl Validator<'_> {
+    fn err(&self, field: &str, problem: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.path.to_path_buf(),
+            field: field.to_string(),
+            problem: problem.into(),
+        }
+    }
+
+    fn positive(&self, field: &str, x: f64) -> Result<f64, ScenarioError> {
+        if x > 0.0 && x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.err(field, format!("must be a positive number, found {x}")))
+        }
+    }
+
+    fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.path.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    }
+
+    fn validate(&self, f: ScenarioFile) -> Result<Scenario, ScenarioError> {
+        if f.name.trim().is_empty() {
+            return Err(self.err("name", "must not be empty"));
+        }
+        if f.episodes == 0 {
+            return Err(self.err("episodes", "must be at least 1"));
+        }
+        let urdf = self.resolve(&f.crane.urdf);
+        if !urdf.is_file() {
+            return Err(self.err(
+                "crane.urdf",
+                format!("file {} does not exist", urdf.display()),
+            ));
+        }
+        let crane = CraneSpec::from_urdf_file(&urdf).map_err(|source| ScenarioError::Crane {
+            file: self.path.to_path_buf(),
+            source,
+        })?;
+        self.positive("rope.length_m", f.rope.length_m)?;
+        self.positive("rope.radius_m", f.rope.radius_m)?;
+        self.positive("rope.mass_per_m_kg", f.rope.mass_per_m_kg)?;
+        if !(1..=64).contains(&f.rope.links) {
+            return Err(self.err(
+                "rope.links",
+                format!("must be 1..=64, found {}", f.rope.links),
+            ));
+        }
+        self.positive("hook.mass_kg", f.hook.mass_kg)?;
+        self.positive("hook.radius_m", f.hook.radius_m)?;
+        if !(f.hook.sling_m >= 0.0) {
+            return Err(self.err("hook.sling_m", "must not be negative"));
+        }
+        self.positive("payload.length_m", f.payload.length_m)?;
+        self.positive("payload.radius_m", f.payload.radius_m)?;
+        self.positive("payload.mass_kg", f.payload.mass_kg)?;
+        let l = &f.limits;
+        self.positive("limits.control_period_s", l.control_period_s)?;
+        if l.physics_substeps == 0 {
+            return Err(self.err("limits.physics_substeps", "must be at least 1"));
+        }
+        if l.max_steps == 0 {
+            return Err(self.err("limits.max_steps", "must be at least 1"));
+        }
+        if !(l.theta_thr_deg > 0.0 && l.theta_thr_deg < 90.0) {
+            return Err(self.err("limits.theta_thr_deg", "must be in (0, 90) degrees"));
+        }
+        self.positive("limits.reach_tol_m", l.reach_tol_m)?;
+        self.positive("limits.max_tip_step_m", l.max_tip_step_m)?;
+        self.positive("lidar.range_m", f.lidar.range_m)?;
+        if f.lidar.azimuths == 0 && !f.lidar.down_ray {
+            return Err(self.err("lidar.azimuths", "the lidar needs at least one ray"));
+        }
+        let r = &f.reward;
+        let signs = [
+            ("reward.p1", r.p1, true),
+            ("reward.p2", r.p2, false),
+            ("reward.p3", r.p3, false),
+            ("reward.p4", r.p4, false),
+            ("reward.p5", r.p5, true),
+        ];
+        for (field, v, positive) in signs {
+            let ok = v.is_finite() && if positive { v >= 0.0 } else { v <= 0.0 };
+            if !ok {
+                let want = if positive { ">= 0" } else { "<= 0" };
+                return Err(self.err(field, format!("must be {want} (paper, Table 2), found {v}")));
+            }
+        }
+        if f.target.half_extents.iter().any(|h| !(*h >= 0.0)) {
+            return Err(self.err("target.half_extents", "must not be negative"));
+        }
+
+        let mut items = Vec::new();
+        for (i, o) in f.obstacles.iter().enumerate() {
+            items.push(self.obstacle(o, SceneKind::Obstacle, &format!("obstacles[{i}]"))?);
+        }
+        for (i, o) in f.environment.iter().enumerate() {
+            items.push(self.obstacle(o, SceneKind::Environment, &format!("environment[{i}]"))?);
+        }
+        items.extend(truck_items(&crane));
+        items.push(ground_item());
+        let scene = StaticScene { items };
+
+        if f.payload.start_surface != "ground"
+            && !scene
+                .items
+                .iter()
+                .any(|i| i.kind == SceneKind::Truck && i.name == f.payload.start_surface)
+        {
+            return Err(self.err(
+                "payload.start_surface",
+                format!(
+                    "`{}` is neither `ground` nor a truck link",
+                    f.payload.start_surface
+                ),
+            ));
+        }
+        let payload = PayloadSpec {
+            length_m: f.payload.length_m,
+            radius_m: f.payload.radius_m,
+            mass_kg: f.payload.mass_kg,
+            start: DVec3::from_array(f.payload.start),
+            yaw_rad: f.payload.yaw_deg.to_radians(),
+        };
+        let scenario = Scenario {
+            name: f.name,
+            description: f.description,
+            source: self.path.to_path_buf(),
+            task: f.task,
+            episodes: f.episodes,
+            seed: f.seed,
+            crane,
+            rope: f.rope,
+            hook: f.hook,
+            payload,
+            start_surface: StartSurface(f.payload.start_surface),
+            target: TargetRegion {
+                center: DVec3::from_array(f.target.center),
+                half_extents: f.target.half_extents,
+            },
+            limits: f.limits,
+            reward: f.reward,
+            lidar: f.lidar,
+            scene,
+            planners: f.planners,
+        };
+        self.check_geometry(&scenario)?;
+        Ok(scenario)
+    }
+
+    fn obstacle(
+        &self,
+        o: &ObstacleFile,
+        kind: SceneKind,
+        field: &str,
+    ) -> Result<SceneItem, ScenarioError> {
+        let (name, shape, pose) = match o {
+            ObstacleFile::Box {
+                name,
+                center,
+                size,
+                yaw_deg,
+            } => {
+                for (k, s) in size.iter().enumerate() {
+                    self.positive(&format!("{field}.size[{k}]"), *s)?;
+                }
+                let shape = SharedShape::cuboid(
+                    (size[0] * 0.5) as f32,
+                    (size[1] * 0.5) as f32,
+                    (size[2] * 0.5) as f32,
+                );
+                let pose = pose_xyz_yaw(DVec3::from_array(*center), yaw_deg.to_radians());
+                (name, shape, pose)
+            }
+            ObstacleFile::Cylinder {
+                name,
+                center,
+                radius,
+                height,
+            } => {
+                self.positive(&format!("{field}.radius"), *radius)?;
+                self.positive(&format!("{field}.height"), *height)?;
+                let pose = Pose3::from_parts(DVec3::from_array(*center).as_vec3(), z_axis_fix());
+                (name, z_cylinder(*radius, height * 0.5), pose)
+            }
+            ObstacleFile::Mesh {
+                name,
+                file,
+                position,
+                yaw_deg,
+                scale,
+            } => {
+                self.positive(&format!("{field}.scale"), *scale)?;
+                let full = self.resolve(file);
+                if !full.is_file() {
+                    return Err(self.err(
+                        &format!("{field}.file"),
+                        format!("mesh file {} does not exist", full.display()),
+                    ));
+                }
+                let shape = load_obj_trimesh(&full, *scale)
+                    .map_err(|e| self.err(&format!("{field}.file"), e.to_string()))?;
+                let pose = pose_xyz_yaw(DVec3::from_array(*position), yaw_deg.to_radians());
+                (name, shape, pose)
+            }
+        };
+        if name.trim().is_empty() {
+            return Err(self.err(&format!("{field}.name"), "must not be empty"));
+        }
+        Ok(SceneItem {
+            name: name.clone(),
+            kind,
+            shape,
+            pose,
+        })
+    }
+
+    /// The start and every target must be reachable and free of obstacles.
+    fn check_geometry(&self, s: &Scenario) -> Result<(), ScenarioError> {
+        let start_tip = s.tip_for(s.payload.start);
+        if !s.crane.reachable(start_tip) {
+            return Err(self.err(
+                "payload.start",
+                format!("the boom tip above the start {start_tip} is outside the crane's reach"),
+            ));
+        }
+        let shape = s.payload.shape();
+        // Resting: a slightly thinner payload touches nothing, a lowered one its surface.
+        let thin = SharedShape::cylinder(
+            (s.payload.length_m * 0.5) as f32,
+            (s.payload.radius_m - 0.01) as f32,
+        );
+        let at_start = s.payload.pose_at(s.payload.start, s.payload.yaw_rad);
+        if let Some(hit) = s.scene.intersecting(thin.as_ref(), &at_start).first() {
+            return Err(self.err(
+                "payload.start",
+                format!("the payload at the start is inside `{hit}`"),
+            ));
+        }
+        let lowered = s
+            .payload
+            .pose_at(s.payload.start - DVec3::Z * 0.03, s.payload.yaw_rad);
+        if !s
+            .scene
+            .intersecting(shape.as_ref(), &lowered)
+            .contains(&s.start_surface.0.as_str())
+        {
+            return Err(self.err(
+                "payload.start",
+                format!(
+                    "the payload does not rest on `{}` (its bottom must touch it)",
+                    s.start_surface.0
+                ),
+            ));
+        }
+        for p in s.target.grid(5) {
+            let tip = s.tip_for(p);
+            if !s.crane.reachable(tip) {
+                return Err(self.err(
+                    "target",
+                    format!("target {p} of the region is outside the crane's reach (tip {tip})"),
+                ));
+            }
+            let pose = s.payload.pose_at(p, s.payload.yaw_rad);
+            if let Some(hit) = s.scene.intersecting(shape.as_ref(), &pose).first() {
+                return Err(self.err(
+                    "target",
+                    format!("target {p} puts the payload inside `{hit}`"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,109 @@
+//! Shipped scenarios load; bad scenario files are refused with errors naming file and field.
+
+use std::path::Path;
+
+use crane_core::{Scenario, ScenarioError};
+
+const SHIPPED: [&str; 5] = [
+    "loading_free",
+    "loading_lidar",
+    "loading_fence",
+    "unloading_free",
+    "unloading_fence",
+];
+
+#[test]
+fn shipped_scenarios_load_and_validate() {
+    for name in SHIPPED {
+        let s = Scenario::by_name(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(s.name, name);
+        assert!(s.scene.items.iter().any(|i| i.name == "ground"));
+        assert!(s.scene.items.iter().any(|i| i.name == "timber_structure"));
+    }
+}
+
+/// A shipped file with one edit applied, written beside the shipped assets so that
+/// relative asset paths resolve; returns the error message.
+fn error_after_edit(edit: impl Fn(&str) -> String) -> (String, ScenarioError) {
+    let base = Scenario::shipped_dir().join("unloading_fence.toml");
+    let text = std::fs::read_to_string(&base).expect("read shipped scenario");
+    let edited = edit(&text);
+    assert_ne!(edited, text, "the edit must change the file");
+    let fake = Scenario::shipped_dir().join("edited_for_test.toml");
+    let err = Scenario::from_toml(&edited, &fake).expect_err("edited file must be refused");
+    (err.to_string(), err)
+}
+
+fn assert_names(msg: &str, field: &str) {
+    assert!(msg.contains("edited_for_test.toml"), "no file in: {msg}");
+    assert!(msg.contains(field), "no field `{field}` in: {msg}");
+}
+
+#[test]
+fn missing_field_is_refused() {
+    let (msg, err) = error_after_edit(|t| t.replace("mass_kg = 200.0\n", ""));
+    assert!(matches!(err, ScenarioError::Parse { .. }), "{msg}");
+    assert_names(&msg, "mass_kg");
+}
+
+#[test]
+fn unknown_field_is_refused_with_line() {
+    let (msg, err) =
+        error_after_edit(|t| t.replace("mass_kg = 200.0\n", "mass_kg = 200.0\ncolour = \"red\"\n"));
+    assert_names(&msg, "colour");
+    let ScenarioError::Parse { line, .. } = err else {
+        panic!("expected a parse error: {msg}")
+    };
+    let expected = std::fs::read_to_string(Scenario::shipped_dir().join("unloading_fence.toml"))
+        .expect("read")
+        .lines()
+        .position(|l| l.starts_with("mass_kg = 200.0"))
+        .expect("line")
+        + 2;
+    assert_eq!(line, expected, "{msg}");
+}
+
+#[test]
+fn negative_mass_is_refused() {
+    let (msg, _) = error_after_edit(|t| t.replace("mass_kg = 200.0", "mass_kg = -200.0"));
+    assert_names(&msg, "payload.mass_kg");
+}
+
+#[test]
+fn target_outside_reach_is_refused() {
+    let (msg, _) =
+        error_after_edit(|t| t.replace("center = [-3.5, 7.5, 0.4]", "center = [-3.5, 14.0, 0.4]"));
+    assert_names(&msg, "target");
+    assert!(msg.contains("reach"), "{msg}");
+}
+
+#[test]
+fn target_inside_obstacle_is_refused() {
+    let (msg, _) =
+        error_after_edit(|t| t.replace("center = [-3.5, 7.5, 0.4]", "center = [-3.5, 3.6, 0.4]"));
+    assert_names(&msg, "target");
+    assert!(msg.contains("fence"), "{msg}");
+}
+
+#[test]
+fn missing_mesh_file_is_refused() {
+    let (msg, _) =
+        error_after_edit(|t| t.replace("assets/timber_structure.obj", "assets/no_such_mesh.obj"));
+    assert_names(&msg, "environment[0].file");
+    assert!(msg.contains("no_such_mesh.obj"), "{msg}");
+}
+
+#[test]
+fn malformed_toml_names_the_line() {
+    let (msg, err) = error_after_edit(|t| t.replacen("episodes = 100", "episodes = = 100", 1));
+    let ScenarioError::Parse { line, .. } = err else {
+        panic!("expected a parse error: {msg}")
+    };
+    assert_eq!(line, 4, "{msg}");
+}
+
+#[test]
+fn missing_file_is_an_io_error() {
+    let err = Scenario::load(Path::new("/no/such/scenario.toml")).expect_err("must fail");
+    assert!(err.to_string().contains("/no/such/scenario.toml"));
+}
