@@ -355,7 +355,7 @@ impl CraneSpec {
         let mut slew = if rho < 1e-9 {
             current_slew_rad
         } else {
-            nearest_equivalent(p.y.atan2(p.x), current_slew_rad)
+            self.slew_for_bearing(p.y.atan2(p.x), current_slew_rad)
         };
         let slew_c = self.slew.clamp(slew);
         if (slew_c - slew).abs() > 1e-12 {
@@ -398,18 +398,24 @@ impl CraneSpec {
 
     /// Whether `tip` is within the reach (inverse kinematics needs no clipping).
     pub fn reachable(&self, tip: DVec3) -> bool {
-        !self.ik(tip, 0.0).clipped || !self.ik(tip, self.slew.upper).clipped
+        !self.ik(tip, 0.0).clipped
+    }
+
+    /// The slew angle for a bearing: of its equivalents `bearing + k * 2 pi` within the
+    /// slew limits, the one nearest to `reference`; the clamped nearest if none is.
+    pub fn slew_for_bearing(&self, bearing: f64, reference: f64) -> f64 {
+        let nearest = bearing + ((reference - bearing) / TAU).round() * TAU;
+        (-2..=2)
+            .map(|k| nearest + f64::from(k) * TAU)
+            .filter(|a| *a >= self.slew.lower && *a <= self.slew.upper)
+            .min_by(|a, b| (a - reference).abs().total_cmp(&(b - reference).abs()))
+            .unwrap_or_else(|| self.slew.clamp(nearest))
     }
 
     /// The joint limits as an array `[slew, luff, telescope]`.
     pub fn limits(&self) -> [JointLimit; 3] {
         [self.slew, self.luff, self.telescope]
     }
-}
-
-/// `angle + k * 2 pi` nearest to `reference`.
-fn nearest_equivalent(angle: f64, reference: f64) -> f64 {
-    angle + ((reference - angle) / TAU).round() * TAU
 }
 
 fn check_type(file: &Path, j: &urdf_rs::Joint, t: urdf_rs::JointType) -> Result<(), CraneError> {
@@ -567,9 +573,11 @@ impl Actuator {
     pub fn step(&mut self, target: f64, lim: &JointLimit, dt: f64) {
         let target = lim.clamp(target);
         let err = target - self.pos;
-        // The fastest speed from which the joint can still stop on the target,
-        // also no faster than reaching it within this step.
-        let stop_speed = (2.0 * lim.acceleration * err.abs()).sqrt();
+        // The fastest speed from which the joint can still stop on the target when
+        // braking at the limit in steps of dt (v^2 / 2a + v dt / 2 = |err|), also no
+        // faster than reaching it within this step.
+        let half = 0.5 * lim.acceleration * dt;
+        let stop_speed = (half * half + 2.0 * lim.acceleration * err.abs()).sqrt() - half;
         let desired = err.signum() * stop_speed.min(lim.velocity).min(err.abs() / dt);
         let dv = (desired - self.vel).clamp(-lim.acceleration * dt, lim.acceleration * dt);
         self.vel = (self.vel + dv).clamp(-lim.velocity, lim.velocity);

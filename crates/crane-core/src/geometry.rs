@@ -29,6 +29,8 @@ pub struct SceneItem {
     pub name: String,
     /// What kind of item it is.
     pub kind: SceneKind,
+    /// Whether the hook lidar sees it (obstacles and environment, terrain excepted).
+    pub lidar_visible: bool,
     /// The shape (shared: cloning is cheap).
     pub shape: SharedShape,
     /// Its pose in the world (f32, the physics precision).
@@ -133,6 +135,7 @@ pub fn truck_items(crane: &CraneSpec) -> Vec<SceneItem> {
             SceneItem {
                 name: s.link.clone(),
                 kind: SceneKind::Truck,
+                lidar_visible: false,
                 shape,
                 pose: Pose3::from_parts(base.translation, base.rotation * fix),
             }
@@ -145,6 +148,7 @@ pub fn ground_item() -> SceneItem {
     SceneItem {
         name: "ground".into(),
         kind: SceneKind::Ground,
+        lidar_visible: false,
         shape: SharedShape::halfspace(Vec3::Z),
         pose: Pose3::IDENTITY,
     }

@@ -84,6 +84,9 @@ enum ObstacleFile {
     Mesh {
         name: String,
         file: PathBuf,
+        /// Whether the hook lidar sees it (terrain is not an obstacle to warn of).
+        #[serde(default = "yes")]
+        lidar_visible: bool,
         position: [f64; 3],
         #[serde(default)]
         yaw_deg: f64,
@@ -94,6 +97,10 @@ enum ObstacleFile {
 
 fn one() -> f64 {
     1.0
+}
+
+fn yes() -> bool {
+    true
 }
 
 // ---------------------------------------------------------------- validated types
@@ -520,6 +527,7 @@ impl Validator<'_> {
         kind: SceneKind,
         field: &str,
     ) -> Result<SceneItem, ScenarioError> {
+        let mut lidar_visible = true;
         let (name, shape, pose) = match o {
             ObstacleFile::Box {
                 name,
@@ -555,7 +563,9 @@ impl Validator<'_> {
                 position,
                 yaw_deg,
                 scale,
+                lidar_visible: visible,
             } => {
+                lidar_visible = *visible;
                 self.positive(&format!("{field}.scale"), *scale)?;
                 let full = self.resolve(file);
                 if !full.is_file() {
@@ -576,6 +586,7 @@ impl Validator<'_> {
         Ok(SceneItem {
             name: name.clone(),
             kind,
+            lidar_visible,
             shape,
             pose,
         })

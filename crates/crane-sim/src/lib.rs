@@ -1,1 +1,89 @@
-//! x
+//! rapier3d simulation of a truck-mounted loader crane carrying a timber column on a
+//! hoist rope of rigid links, with a lidar on the hook, and a gym-style [`Env`].
+//!
+//! # Model
+//! - The crane (column, boom, telescopic extension) is read from the scenario's URDF
+//!   (crane-core) and built as kinematic bodies. Each joint is a position-controlled
+//!   hydraulic actuator ([`crane_core::Actuator`]) that tracks its target within the
+//!   URDF's speed and acceleration limits; an [`crane_core::Action`] moves the boom-tip
+//!   target and inverse kinematics turns it into joint targets.
+//! - The rope is a chain of rigid capsule links joined by spherical impulse joints,
+//!   hanging from the tip; then a hook (ball) and the payload (cylinder) on a sling,
+//!   a spherical joint above the payload's centre so that it hangs level.
+//! - Obstacles, environment meshes, the truck and the ground are the parry shapes of
+//!   [`crane_core::StaticScene`], inserted as fixed colliders.
+//! - Any contact of rope, hook or payload with anything (the start surface excepted until
+//!   lift-off) ends the episode as `Collision { with }`.
+//!
+//! # Solver settings, as measured
+//! Joint type: impulse joints. A multibody chain keeps its length exactly but costs
+//! 10-60x more per step and does not swing from a moved kinematic root; impulse joints
+//! to a kinematic tip swing as a pendulum should. The numbers that chose the defaults of
+//! [`SimConfig`] come from `cargo bench -p crane-sim --bench env_step` and the tests
+//! `rope_stretch_*` and `free_swing_*` (see the README's table):
+//! rapier's solver iterations are substeps of its soft-TGS solver, so one physics step
+//! of 1/60 s with several solver iterations costs less than many small steps, and the
+//! rope's stretch is governed by the solver iterations, not by the step count.
+
+mod env;
+mod world;
+
+pub use env::{Env, SimError, Step, StepInfo};
+pub use world::{CraneWorld, LoadPart};
+
+/// Physics settings of the simulation (not part of the task: they do not change what
+/// is simulated, only how accurately and how fast).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// rapier solver iterations per physics step; each is a substep of its soft-TGS
+    /// solver (default: 4).
+    pub solver_iterations: usize,
+    /// Projected Gauss-Seidel sweeps inside each solver iteration (default: 4).
+    pub pgs_iterations: usize,
+    /// Extra solver iterations for the rope, hook and payload bodies (default: 0).
+    pub rope_extra_iterations: usize,
+    /// Warm-start the joint impulses from the previous step (default: true).
+    pub warmstart_joints: bool,
+    /// Softness of the rope joints as (natural frequency Hz, damping ratio); `None`
+    /// keeps rapier's joint default (default: None).
+    pub joint_softness: Option<(f32, f32)>,
+    /// Rope link count overriding the scenario's (default: None, the scenario's).
+    pub rope_links: Option<u32>,
+    /// A body faster than this ends the episode as diverged (m/s) (default: 40).
+    pub max_speed_m_s: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            solver_iterations: 4,
+            pgs_iterations: 4,
+            rope_extra_iterations: 0,
+            warmstart_joints: true,
+            joint_softness: None,
+            rope_links: None,
+            max_speed_m_s: 40.0,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.solver_iterations == 0 {
+            return Err(SimError::Config(
+                "solver_iterations must be at least 1".into(),
+            ));
+        }
+        if self.pgs_iterations == 0 {
+            return Err(SimError::Config("pgs_iterations must be at least 1".into()));
+        }
+        if self.rope_links == Some(0) {
+            return Err(SimError::Config("rope_links must be at least 1".into()));
+        }
+        if !(self.max_speed_m_s > 0.0) {
+            return Err(SimError::Config("max_speed_m_s must be positive".into()));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,308 @@
+//! The gym-style environment: `reset(seed)` and `step(action)` with the paper's states
+//! (Table 1) and rewards (Table 2).
+
+use std::sync::Arc;
+
+use crane_core::{
+    Action, Actuator, DVec3, JointPos, Observation, Outcome, Scenario, SwingState, Task,
+};
+use rapier3d::prelude::Vector;
+
+use crate::SimConfig;
+use crate::world::CraneWorld;
+
+/// Why an environment could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A [`SimConfig`] setting is invalid.
+    #[error("simulation config: {0}")]
+    Config(String),
+    /// The task's target cannot be reached by the crane.
+    #[error("target {target} of scenario `{scenario}` is outside the crane's reach")]
+    Unreachable {
+        /// The scenario.
+        scenario: String,
+        /// The target.
+        target: DVec3,
+    },
+}
+
+/// Extra facts about a step.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StepInfo {
+    /// The reward's five terms r1..r5 (paper, Table 2).
+    pub reward_terms: [f64; 5],
+    /// The requested tip was outside the reach or beyond the step limit and was clipped.
+    pub clipped: bool,
+    /// The payload has left its start surface.
+    pub lifted: bool,
+    /// Largest swing angle within this control period (rad).
+    pub max_swing_rad: f64,
+}
+
+/// What `step` returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The observation after the step.
+    pub obs: Observation,
+    /// The reward of the step.
+    pub reward: f64,
+    /// Set when the episode ended by itself (reached, collision, swing limit, diverged).
+    pub terminated: Option<Outcome>,
+    /// Set when the episode hit the step budget N_step (bootstrap the value here).
+    pub truncated: bool,
+    /// Details.
+    pub info: StepInfo,
+}
+
+/// Height above its start at which the payload counts as lifted off (m).
+const LIFT_OFF_M: f64 = 0.05;
+
+/// The crane's joints at the start: the tip over the payload, the turntable turned the
+/// short way towards the target (as an operator would).
+fn start_joints(s: &Scenario, target: DVec3) -> JointPos {
+    let o = s.crane.slew_origin;
+    let toward = (target.y - o.y).atan2(target.x - o.x);
+    s.crane.ik(s.tip_for(s.payload.start), toward).joints
+}
+
+/// The crane environment of one task; `reset` draws a new target.
+pub struct Env {
+    scenario: Arc<Scenario>,
+    cfg: SimConfig,
+    task: Task,
+    world: CraneWorld,
+    act: [Actuator; 3],
+    tip_cmd: DVec3,
+    steps: u32,
+    time_s: f64,
+    lifted: bool,
+    tip_vel: DVec3,
+    lidar_dirs: Vec<Vector>,
+    lidar: Vec<f32>,
+    done: Option<Outcome>,
+}
+
+impl Env {
+    /// An environment for `task`, reset to its start.
+    pub fn new(task: Task, cfg: SimConfig) -> Result<Env, SimError> {
+        cfg.validate()?;
+        let s = Arc::clone(&task.scenario);
+        let lidar_dirs = s.lidar.directions().iter().map(|d| d.as_vec3()).collect();
+        let q = start_joints(&s, task.target);
+        let world = CraneWorld::build(&s, &q, &cfg);
+        let mut env = Env {
+            scenario: s,
+            cfg,
+            task: task.clone(),
+            world,
+            act: [Actuator::default(); 3],
+            tip_cmd: DVec3::ZERO,
+            steps: 0,
+            time_s: 0.0,
+            lifted: false,
+            tip_vel: DVec3::ZERO,
+            lidar_dirs,
+            lidar: Vec::new(),
+            done: None,
+        };
+        env.reset_to(task)?;
+        Ok(env)
+    }
+
+    /// Draws a new target from the scenario's region with `seed` and resets.
+    pub fn reset(&mut self, seed: u64) -> Observation {
+        let task = Task::sample(Arc::clone(&self.scenario), seed);
+        // Targets drawn from a validated region are reachable.
+        match self.reset_to(task) {
+            Ok(obs) => obs,
+            Err(_) => self.observe(),
+        }
+    }
+
+    /// Resets to a given task of the same scenario.
+    pub fn reset_to(&mut self, task: Task) -> Result<Observation, SimError> {
+        let s = Arc::clone(&self.scenario);
+        if !s.crane.reachable(s.tip_for(task.target)) {
+            return Err(SimError::Unreachable {
+                scenario: s.name.clone(),
+                target: task.target,
+            });
+        }
+        let tip = s.tip_for(s.payload.start);
+        let q = start_joints(&s, task.target);
+        self.world = CraneWorld::build(&s, &q, &self.cfg);
+        self.act = [q.slew_rad, q.luff_rad, q.boom_m].map(|pos| Actuator { pos, vel: 0.0 });
+        self.tip_cmd = tip;
+        self.task = task;
+        self.steps = 0;
+        self.time_s = 0.0;
+        self.lifted = false;
+        self.tip_vel = DVec3::ZERO;
+        self.done = None;
+        Ok(self.observe())
+    }
+
+    /// The task being run.
+    pub fn task(&self) -> &Task {
+        &self.task
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Arc<Scenario> {
+        &self.scenario
+    }
+
+    /// The rapier world (for inspection, tests and benchmarks).
+    pub fn world(&self) -> &CraneWorld {
+        &self.world
+    }
+
+    /// Current joint positions.
+    pub fn joints(&self) -> JointPos {
+        JointPos::from_array(self.act.map(|a| a.pos))
+    }
+
+    /// Advances one control period under `action`.
+    pub fn step(&mut self, action: Action) -> Step {
+        let s = Arc::clone(&self.scenario);
+        if let Some(outcome) = self.done.clone() {
+            return Step {
+                obs: self.observe(),
+                reward: 0.0,
+                terminated: Some(outcome),
+                truncated: false,
+                info: StepInfo::default(),
+            };
+        }
+        let mut info = StepInfo::default();
+        let tip_now = self.world.tip();
+        let wanted = match action {
+            Action::TipDelta(d) => {
+                let m = s.limits.max_tip_step_m;
+                let c = d.clamp(DVec3::splat(-m), DVec3::splat(m));
+                info.clipped |= c != d;
+                tip_now + c
+            }
+            Action::TipTarget(t) => t,
+        };
+        let wanted = if wanted.is_finite() { wanted } else { tip_now };
+        let ik = s.crane.ik(wanted, self.act[0].pos);
+        info.clipped |= ik.clipped;
+        self.tip_cmd = ik.tip;
+        let target = ik.joints.to_array();
+        let limits = s.crane.limits();
+        let substeps = s.limits.physics_substeps;
+        let dt = s.limits.control_period_s / f64::from(substeps);
+        let thr = s.limits.theta_thr_rad();
+        let mut outcome = None;
+        let mut tip_prev = tip_now;
+        for _ in 0..substeps {
+            for k in 0..3 {
+                self.act[k].step(target[k], &limits[k], dt);
+            }
+            let q = self.joints();
+            self.world.set_crane_target(&s.crane, &q);
+            self.world.step();
+            self.time_s += dt;
+            let tip = self.world.tip();
+            self.tip_vel = (tip - tip_prev) / dt;
+            tip_prev = tip;
+            if !self.world.is_sane(self.cfg.max_speed_m_s) {
+                outcome = Some(Outcome::SimDiverged);
+                break;
+            }
+            let payload_z = self.world.pos(self.world.payload).z;
+            self.lifted |= payload_z > s.payload.start.z + LIFT_OFF_M;
+            if let Some(with) = self.world.first_contact(!self.lifted) {
+                outcome = Some(Outcome::Collision {
+                    with: with.to_string(),
+                });
+                break;
+            }
+            let swing = self.swing();
+            info.max_swing_rad = info.max_swing_rad.max(swing.angle_rad);
+            if swing.angle_rad > thr {
+                outcome = Some(Outcome::SwingLimit);
+                break;
+            }
+        }
+        self.steps += 1;
+        let obs = self.observe();
+        if outcome.is_none() && obs.distance_m < s.limits.reach_tol_m {
+            outcome = Some(Outcome::Reached);
+        }
+        let r = &s.reward;
+        let theta = if obs.swing.angle_rad.is_finite() {
+            obs.swing.angle_rad
+        } else {
+            thr
+        };
+        info.reward_terms = [
+            r.p1 * 2f64.powf(-obs.distance_m.min(1e3)),
+            r.p2 * theta / thr,
+            r.p3,
+            if matches!(outcome, Some(Outcome::Collision { .. })) {
+                r.p4
+            } else {
+                0.0
+            },
+            if outcome == Some(Outcome::Reached) {
+                r.p5
+            } else {
+                0.0
+            },
+        ];
+        info.lifted = self.lifted;
+        let reward = info.reward_terms.iter().sum();
+        let truncated = outcome.is_none() && self.steps >= s.limits.max_steps;
+        if truncated {
+            self.done = Some(Outcome::Timeout);
+        } else {
+            self.done.clone_from(&outcome);
+        }
+        Step {
+            obs,
+            reward,
+            terminated: outcome,
+            truncated,
+            info,
+        }
+    }
+
+    fn swing(&self) -> SwingState {
+        let w = &self.world;
+        SwingState::from_rope(w.tip(), self.tip_vel, w.pos(w.hook), w.vel(w.hook))
+    }
+
+    /// The observation of the current state (casts the lidar rays).
+    pub fn observe(&mut self) -> Observation {
+        let w = &self.world;
+        let hook = w.pos(w.hook);
+        let payload = w.pos(w.payload);
+        let range = self.scenario.lidar.range_m as f32;
+        let mut lidar = std::mem::take(&mut self.lidar);
+        w.lidar(hook, &self.lidar_dirs, range, &mut lidar);
+        let warning = lidar.iter().any(|&d| d < range);
+        let obs = Observation {
+            time_s: self.time_s,
+            step: self.steps,
+            payload_pos: payload,
+            payload_vel: w.vel(w.payload),
+            hook_pos: hook,
+            hook_vel: w.vel(w.hook),
+            tip_pos: w.tip(),
+            tip_vel: self.tip_vel,
+            tip_cmd: self.tip_cmd,
+            target: self.task.target,
+            distance_m: (payload - self.task.target).length(),
+            warning,
+            swing: self.swing(),
+            joints: self.joints(),
+            joint_vel: self.act.map(|a| a.vel),
+            lidar_m: lidar.clone(),
+        };
+        self.lidar = lidar;
+        obs
+    }
+}

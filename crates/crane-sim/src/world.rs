@@ -1,0 +1,379 @@
+//! `CraneWorld`: the rapier world of one episode. The crane structure is kinematic and
+//! moved by the actuator model; the rope links, hook and payload are dynamic bodies
+//! joined by spherical impulse joints; the static scene comes from crane-core.
+
+use crane_core::geometry::{link_shape, pose3};
+use crane_core::{CraneSpec, DVec3, JointPos, LinkFrame, Scenario};
+use rapier3d::prelude::*;
+
+use crate::SimConfig;
+
+/// Collision groups. Interactions (both sides must agree):
+/// static <-> rope, static <-> load, crane <-> load. The rope does not collide with the
+/// crane it hangs from, nor with the hook and payload it carries.
+mod groups {
+    use rapier3d::prelude::Group;
+    pub const STATIC: Group = Group::GROUP_1;
+    /// Seen by the lidar: obstacles and environment.
+    pub const LIDAR: Group = Group::GROUP_2;
+    pub const CRANE: Group = Group::GROUP_3;
+    pub const ROPE: Group = Group::GROUP_4;
+    pub const LOAD: Group = Group::GROUP_5;
+}
+
+/// What a dynamic part of the suspended load is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadPart {
+    /// A rope link.
+    Rope,
+    /// The hook.
+    Hook,
+    /// The payload.
+    Payload,
+}
+
+/// The rapier world of one episode and the handles of its parts.
+pub struct CraneWorld {
+    /// Sets and pipeline (public for inspection and tests).
+    pub world: PhysicsWorld,
+    /// Kinematic bodies of the column, the boom and the extension.
+    pub crane_bodies: [RigidBodyHandle; 3],
+    /// Rope links from the tip down.
+    pub rope: Vec<RigidBodyHandle>,
+    /// The hook.
+    pub hook: RigidBodyHandle,
+    /// The payload.
+    pub payload: RigidBodyHandle,
+    /// Joints from the tip down to the payload (rope links, hook, payload).
+    pub joints: Vec<ImpulseJointHandle>,
+    /// Colliders of rope, hook and payload, checked for contacts.
+    pub load_colliders: Vec<(ColliderHandle, LoadPart)>,
+    /// Names by collider `user_data`.
+    pub names: Vec<String>,
+    /// `user_data` of the start surface (contact allowed until lift-off).
+    pub start_surface: u128,
+    /// Link length of the rope (m).
+    pub link_m: f64,
+    /// Extension-frame x of the tip (m).
+    tip_local_x: f32,
+}
+
+fn v3(v: DVec3) -> Vector {
+    v.as_vec3()
+}
+
+impl CraneWorld {
+    /// Builds the world for `scenario` with the crane at joint position `q` and the rope
+    /// hanging straight down from the tip to the payload resting at its start.
+    pub fn build(scenario: &Scenario, q: &JointPos, cfg: &SimConfig) -> CraneWorld {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        let ip = &mut world.integration_parameters;
+        ip.dt = (scenario.limits.control_period_s / f64::from(scenario.limits.physics_substeps))
+            as Real;
+        ip.num_solver_iterations = cfg.solver_iterations;
+        ip.warmstart_joints = cfg.warmstart_joints;
+        ip.num_internal_pgs_iterations = cfg.pgs_iterations;
+
+        let mut names: Vec<String> = Vec::new();
+        let name_id = |names: &mut Vec<String>, n: &str| -> u128 {
+            if let Some(i) = names.iter().position(|x| x == n) {
+                i as u128
+            } else {
+                names.push(n.to_string());
+                (names.len() - 1) as u128
+            }
+        };
+
+        // Static scene: one fixed collider per item.
+        let mut start_surface = u128::MAX;
+        for item in &scenario.scene.items {
+            let id = name_id(&mut names, &item.name);
+            if item.name == scenario.start_surface.0 {
+                start_surface = id;
+            }
+            let member = if item.lidar_visible {
+                groups::STATIC | groups::LIDAR
+            } else {
+                groups::STATIC
+            };
+            let collider = ColliderBuilder::new(item.shape.clone())
+                .position(item.pose)
+                .user_data(id)
+                .friction(0.6)
+                .collision_groups(InteractionGroups::new(
+                    member,
+                    groups::ROPE | groups::LOAD,
+                    InteractionTestMode::And,
+                ));
+            world.insert_collider(collider, None);
+        }
+
+        // Crane structure: three kinematic bodies carrying their links' colliders.
+        let crane = &scenario.crane;
+        let poses = crane.poses(q);
+        let frames = [LinkFrame::Column, LinkFrame::Boom, LinkFrame::Extension];
+        let mut crane_bodies = [RigidBodyHandle::invalid(); 3];
+        for (k, frame) in frames.iter().enumerate() {
+            let body =
+                RigidBodyBuilder::kinematic_position_based().pose(pose3(&poses.frame(*frame)));
+            let h = world.insert_body(body);
+            crane_bodies[k] = h;
+            for s in crane.shapes.iter().filter(|s| s.frame == *frame) {
+                let id = name_id(&mut names, &s.link);
+                let (shape, fix) = link_shape(&s.shape);
+                let local = pose3(&s.pose);
+                let collider = ColliderBuilder::new(shape)
+                    .position(Pose::from_parts(local.translation, local.rotation * fix))
+                    .user_data(id)
+                    .collision_groups(InteractionGroups::new(
+                        groups::CRANE,
+                        groups::LOAD,
+                        InteractionTestMode::And,
+                    ));
+                world.insert_collider(collider, Some(h));
+            }
+        }
+        let tip_local_x = (crane.tip_offset_m - crane.telescope_origin_m) as f32;
+
+        // Rope, hook and payload hanging straight below the tip.
+        let tip = v3(poses.tip);
+        let links = cfg.rope_links.unwrap_or(scenario.rope.links).max(1);
+        let link_m = scenario.rope.length_m / f64::from(links);
+        let half = (link_m * 0.5) as f32;
+        let radius = scenario.rope.radius_m as f32;
+        let link_mass = (scenario.rope.mass_per_m_kg * link_m) as Real;
+        let rope_id = name_id(&mut names, "rope");
+        let rope_groups =
+            InteractionGroups::new(groups::ROPE, groups::STATIC, InteractionTestMode::And);
+        let load_groups = InteractionGroups::new(
+            groups::LOAD,
+            groups::STATIC | groups::CRANE,
+            InteractionTestMode::And,
+        );
+        let mut rope = Vec::new();
+        let mut joints = Vec::new();
+        let mut load_colliders = Vec::new();
+        let mut parent = crane_bodies[2];
+        let mut parent_anchor = Vector::new(tip_local_x, 0.0, 0.0);
+        for i in 0..links {
+            let center = tip - Vector::Z * (half * (2 * i + 1) as f32);
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .translation(center)
+                    .can_sleep(false)
+                    .additional_solver_iterations(cfg.rope_extra_iterations),
+            );
+            let c = world.insert_collider(
+                ColliderBuilder::capsule_z((half - radius).max(0.0), radius)
+                    .mass(link_mass)
+                    .user_data(rope_id)
+                    .collision_groups(rope_groups),
+                Some(body),
+            );
+            load_colliders.push((c, LoadPart::Rope));
+            joints.push(world.insert_impulse_joint(
+                parent,
+                body,
+                spherical(parent_anchor, Vector::Z * half, cfg),
+            ));
+            rope.push(body);
+            parent = body;
+            parent_anchor = -Vector::Z * half;
+        }
+        let rh = scenario.hook.radius_m as f32;
+        let hook_center = tip - Vector::Z * (scenario.rope.length_m as f32 + rh);
+        let hook = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(hook_center)
+                .can_sleep(false)
+                .additional_solver_iterations(cfg.rope_extra_iterations),
+        );
+        let hook_id = name_id(&mut names, "hook");
+        let hc = world.insert_collider(
+            ColliderBuilder::ball(rh)
+                .mass(scenario.hook.mass_kg as Real)
+                .user_data(hook_id)
+                .collision_groups(load_groups),
+            Some(hook),
+        );
+        load_colliders.push((hc, LoadPart::Hook));
+        joints.push(world.insert_impulse_joint(
+            parent,
+            hook,
+            spherical(parent_anchor, Vector::Z * rh, cfg),
+        ));
+
+        let p = &scenario.payload;
+        let payload_center = v3(p.start);
+        let body_rot = Rotation::from_rotation_z(p.yaw_rad as f32);
+        let payload = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(Pose::from_parts(payload_center, body_rot))
+                .can_sleep(false)
+                .additional_solver_iterations(cfg.rope_extra_iterations),
+        );
+        let payload_id = name_id(&mut names, "payload");
+        // parry's cylinder axis is y: turn it onto the body's x (the column's axis).
+        let pc = world.insert_collider(
+            ColliderBuilder::cylinder((p.length_m * 0.5) as Real, p.radius_m as Real)
+                .rotation(Vector::new(0.0, 0.0, -std::f32::consts::FRAC_PI_2))
+                .mass(p.mass_kg as Real)
+                .friction(0.6)
+                .user_data(payload_id)
+                .collision_groups(load_groups),
+            Some(payload),
+        );
+        load_colliders.push((pc, LoadPart::Payload));
+        let sling_top = (p.radius_m + scenario.hook.sling_m) as f32;
+        joints.push(world.insert_impulse_joint(
+            hook,
+            payload,
+            spherical(-Vector::Z * rh, Vector::Z * sling_top, cfg),
+        ));
+
+        CraneWorld {
+            world,
+            crane_bodies,
+            rope,
+            hook,
+            payload,
+            joints,
+            load_colliders,
+            names,
+            start_surface,
+            link_m,
+            tip_local_x,
+        }
+    }
+
+    /// Moves the kinematic crane bodies to joint position `q` at the end of the next step.
+    pub fn set_crane_target(&mut self, crane: &CraneSpec, q: &JointPos) {
+        let poses = crane.poses(q);
+        let frames = [LinkFrame::Column, LinkFrame::Boom, LinkFrame::Extension];
+        for (h, f) in self.crane_bodies.iter().zip(frames) {
+            if let Some(b) = self.world.bodies.get_mut(*h) {
+                b.set_next_kinematic_position(pose3(&poses.frame(f)));
+            }
+        }
+    }
+
+    /// Advances the physics by one step.
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+
+    /// The first contact of rope, hook or payload with anything, as the name of what was
+    /// touched; contacts with the start surface are ignored while `allow_start` is set.
+    pub fn first_contact(&self, allow_start: bool) -> Option<&str> {
+        for (c, _) in &self.load_colliders {
+            for pair in self.world.contact_pairs_with(*c) {
+                if !pair.has_any_active_contact() {
+                    continue;
+                }
+                let touching = pair
+                    .find_deepest_contact()
+                    .is_some_and(|(_, contact)| contact.dist <= 0.0);
+                if !touching {
+                    continue;
+                }
+                let other = if pair.collider1 == *c {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                let Some(col) = self.world.colliders.get(other) else {
+                    continue;
+                };
+                let id = col.user_data;
+                if allow_start && id == self.start_surface {
+                    continue;
+                }
+                return Some(
+                    self.names
+                        .get(id as usize)
+                        .map_or("unknown", |s| s.as_str()),
+                );
+            }
+        }
+        None
+    }
+
+    /// Position of a body (m).
+    pub fn pos(&self, h: RigidBodyHandle) -> DVec3 {
+        self.world.bodies[h].translation().as_dvec3()
+    }
+
+    /// Velocity of a body's centre of mass (m/s).
+    pub fn vel(&self, h: RigidBodyHandle) -> DVec3 {
+        self.world.bodies[h].linvel().as_dvec3()
+    }
+
+    /// The point where the rope hangs from the tip, in the world (m).
+    pub fn tip(&self) -> DVec3 {
+        let b = &self.world.bodies[self.crane_bodies[2]];
+        b.position()
+            .transform_point(Vector::new(self.tip_local_x, 0.0, 0.0))
+            .as_dvec3()
+    }
+
+    /// Total separation of the joint anchors from the tip to the hook, over the rope
+    /// length: how much the link chain has stretched (0.01 = 1 %).
+    pub fn rope_stretch(&self, rope_length_m: f64) -> f64 {
+        let n = self.joints.len() - 1; // the last joint is the sling to the payload
+        let mut gap = 0.0;
+        for jh in &self.joints[..n] {
+            let Some(j) = self.world.impulse_joints.get(*jh) else {
+                continue;
+            };
+            let a1 = self.world.bodies[j.body1()].position() * j.data.local_frame1.translation;
+            let a2 = self.world.bodies[j.body2()].position() * j.data.local_frame2.translation;
+            gap += f64::from((a1 - a2).length());
+        }
+        gap / rope_length_m
+    }
+
+    /// Whether every dynamic body has a finite pose and a speed below `max_speed`.
+    pub fn is_sane(&self, max_speed: f64) -> bool {
+        let max2 = (max_speed * max_speed) as Real;
+        self.rope
+            .iter()
+            .chain([&self.hook, &self.payload])
+            .all(|h| {
+                let b = &self.world.bodies[*h];
+                b.position().is_finite()
+                    && b.linvel().is_finite()
+                    && b.linvel().length_squared() < max2
+                    && b.angvel().is_finite()
+            })
+    }
+
+    /// Casts the lidar rays from `origin` against obstacles and environment only; writes
+    /// the hit distances (or `range`) into `out`.
+    pub fn lidar(&self, origin: DVec3, dirs: &[Vector], range: f32, out: &mut Vec<f32>) {
+        out.clear();
+        let filter = QueryFilter::default().groups(InteractionGroups::new(
+            groups::LOAD,
+            groups::LIDAR,
+            InteractionTestMode::And,
+        ));
+        let qp = self.world.query_pipeline_with_filter(filter);
+        let o = v3(origin);
+        for d in dirs {
+            let ray = Ray::new(o, *d);
+            let hit = qp.cast_ray(&ray, range, true).map_or(range, |(_, t)| t);
+            out.push(hit);
+        }
+    }
+}
+
+fn spherical(anchor1: Vector, anchor2: Vector, cfg: &SimConfig) -> SphericalJointBuilder {
+    let mut j = SphericalJointBuilder::new()
+        .local_anchor1(anchor1)
+        .local_anchor2(anchor2)
+        .contacts_enabled(false);
+    if let Some((freq, damping)) = cfg.joint_softness {
+        j = j.softness(SpringCoefficients::new(freq, damping));
+    }
+    j
+}

@@ -1,0 +1,183 @@
+//! Collisions, lidar, determinism and episode mechanics of the Env.
+
+mod common;
+
+use common::{drive_line, env};
+use crane_core::{Action, DVec3, Outcome};
+
+/// Lift the column off the bed, then drive the tip straight out over the fence line
+/// at a height where the payload is below the fence's top.
+fn drive_towards_fence(name: &str) -> (Option<crane_sim::Step>, Vec<crane_sim::Step>) {
+    let mut e = env(name, 7);
+    let start = e.observe().tip_pos;
+    let mut log = Vec::new();
+    let lift = start + DVec3::Z * 0.35;
+    if let Some(end) = drive_line(&mut e, lift, 0.3, 20, &mut log) {
+        return (Some(end), log);
+    }
+    let out = DVec3::new(start.x, 6.5, lift.z);
+    let end = drive_line(&mut e, out, 0.5, 30, &mut log);
+    (end, log)
+}
+
+#[test]
+fn driving_into_the_fence_collides_with_it() {
+    let (end, log) = drive_towards_fence("unloading_fence");
+    let end = end.expect("the drive must end the episode");
+    assert_eq!(
+        end.terminated,
+        Some(Outcome::Collision {
+            with: "fence".into()
+        }),
+        "after {} steps",
+        log.len()
+    );
+    assert!(
+        end.info.lifted,
+        "the payload was lifted before it hit the fence"
+    );
+    assert!(
+        end.reward < -40.0,
+        "collision penalty p4 applies: {}",
+        end.reward
+    );
+}
+
+#[test]
+fn the_same_drive_without_fence_does_not_collide() {
+    let (end, log) = drive_towards_fence("unloading_free");
+    if let Some(end) = end {
+        assert!(
+            !matches!(end.terminated, Some(Outcome::Collision { .. })),
+            "{:?} after {} steps",
+            end.terminated,
+            log.len()
+        );
+    }
+    let last = log.last().expect("steps");
+    assert!(
+        last.obs.payload_pos.y > 4.0,
+        "the payload went past the fence line"
+    );
+}
+
+#[test]
+fn lidar_warns_within_range_of_the_fence_and_not_beyond() {
+    // Away from the fence to the truck's far side, then back across towards it.
+    let mut e = env("unloading_fence", 7);
+    let start = e.observe().tip_pos;
+    let mut log = Vec::new();
+    let lift = start + DVec3::Z * 0.35;
+    assert!(drive_line(&mut e, lift, 0.3, 10, &mut log).is_none());
+    let away = DVec3::new(start.x, -2.8, lift.z);
+    assert!(drive_line(&mut e, away, 0.5, 10, &mut log).is_none());
+    drive_line(&mut e, DVec3::new(start.x, 6.5, lift.z), 0.5, 10, &mut log);
+    let s = common::scenario("unloading_fence");
+    let fence = s
+        .scene
+        .items
+        .iter()
+        .find(|i| i.name == "fence")
+        .expect("fence");
+    let ball = parry3d::shape::Ball::new(1e-3);
+    let (mut near, mut far) = (0, 0);
+    for st in &log {
+        let hook = glamx::Pose3::from_translation(st.obs.hook_pos.as_vec3());
+        let d = parry3d::query::distance(&fence.pose, fence.shape.as_ref(), &hook, &ball)
+            .expect("distance")
+            .distance;
+        let d = f64::from(d);
+        if d > s.lidar.range_m {
+            far += 1;
+            assert!(!st.obs.warning, "warning with the fence {d:.2} m away");
+        } else if d < s.lidar.range_m - 1.0 {
+            near += 1;
+            assert!(st.obs.warning, "no warning with the fence {d:.2} m away");
+        }
+    }
+    // 12 azimuths x 3 rings (0, -30, -60 deg) + 1 down ray resolve the 2 m fence from
+    // 4 m; between 4 and 5 m a ray may pass above it.
+    assert!(
+        near > 5 && far > 5,
+        "the drive covers both cases: near {near}, far {far}"
+    );
+}
+
+#[test]
+fn same_task_seed_and_actions_give_bit_identical_trajectories() {
+    let run = || {
+        let mut e = env("loading_fence", 3);
+        let mut traj = Vec::new();
+        for k in 0..120u32 {
+            let t = f64::from(k) * 0.1;
+            let a = Action::TipDelta(DVec3::new(0.1 * t.sin(), -0.08, 0.05 * (t * 0.7).cos()));
+            let st = e.step(a);
+            let p = st.obs.payload_pos;
+            traj.push([
+                p.x.to_bits(),
+                p.y.to_bits(),
+                p.z.to_bits(),
+                st.reward.to_bits(),
+            ]);
+            if st.terminated.is_some() {
+                break;
+            }
+        }
+        traj
+    };
+    let a = run();
+    let b = run();
+    assert!(a.len() > 20);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn reset_with_a_seed_draws_the_same_target_and_restarts() {
+    let mut e = env("loading_free", 11);
+    let o1 = e.reset(5);
+    for _ in 0..10 {
+        e.step(Action::TipDelta(DVec3::new(0.0, 0.0, 0.2)));
+    }
+    let o2 = e.reset(5);
+    assert_eq!(o1.target, o2.target);
+    assert_eq!(o1.payload_pos, o2.payload_pos);
+    assert_eq!(o2.step, 0);
+    let o3 = e.reset(6);
+    assert_ne!(o1.target, o3.target);
+}
+
+#[test]
+fn paper_observation_has_table_1_layout() {
+    let mut e = env("loading_lidar", 2);
+    let o = e.observe();
+    let v = o.paper_vector();
+    assert_eq!(v.len(), crane_core::PAPER_OBS_LEN);
+    assert_eq!(v[0], o.payload_pos.x as f32);
+    assert_eq!(v[3], o.target.x as f32);
+    assert!((f64::from(v[6]) - (o.payload_pos - o.target).length()).abs() < 1e-4);
+    assert!(v[7] == 0.0 || v[7] == 1.0);
+    assert_eq!(v[9], 0.0);
+}
+
+#[test]
+fn a_nan_action_is_ignored_and_never_panics() {
+    let mut e = env("unloading_free", 1);
+    let st = e.step(Action::TipDelta(DVec3::new(f64::NAN, 0.0, f64::INFINITY)));
+    assert!(st.obs.payload_pos.is_finite());
+    let st = e.step(Action::TipTarget(DVec3::splat(f64::NAN)));
+    assert!(st.obs.payload_pos.is_finite());
+}
+
+#[test]
+fn the_step_budget_truncates_the_episode() {
+    let mut e = env("loading_free", 1);
+    let hold_at = e.observe().tip_pos;
+    let n = e.scenario().limits.max_steps;
+    let mut last = None;
+    for _ in 0..n {
+        last = Some(e.step(Action::TipTarget(hold_at)));
+    }
+    let last = last.expect("steps");
+    assert!(last.truncated);
+    assert_eq!(last.terminated, None);
+}
