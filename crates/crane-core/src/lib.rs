@@ -14,6 +14,7 @@ pub mod crane;
 pub mod episode;
 pub mod error;
 pub mod geometry;
+pub mod planning;
 pub mod scenario;
 
 pub use crane::{Actuator, CraneSpec, IkSolution, JointLimit, JointPos, LinkFrame};
@@ -21,6 +22,7 @@ pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task}
 pub use error::{CraneError, ScenarioError};
 pub use geometry::{SceneItem, SceneKind, StaticScene};
 pub use glamx::DVec3;
+pub use planning::{Budget, Controller, ControllerStats, CtrlError, PathPlanner, Plan, PlanError};
 pub use scenario::{
     LidarSpec, Limits, PayloadSpec, RewardSpec, RopeSpec, Scenario, StartSurface, TargetRegion,
 };
