@@ -26,9 +26,11 @@
 //! rope's stretch is governed by the solver iterations, not by the step count.
 
 mod env;
+mod runner;
 mod world;
 
 pub use env::{Env, SimError, Step, StepInfo};
+pub use runner::{EpisodeSummary, RunOptions, TraceSample, run_episode, run_task};
 pub use world::{CraneWorld, LoadPart};
 
 /// Physics settings of the simulation (not part of the task: they do not change what
