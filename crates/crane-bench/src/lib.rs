@@ -1,0 +1,32 @@
+//! The harness behind `bench-planners`: a registry of planners, paired parallel runs of
+//! every planner on the same seeded targets, per-episode metrics, tidy CSV, `meta.json`,
+//! plots and progress.
+//!
+//! # Output
+//! `episodes.csv` (one row per scenario x planner x episode), `summary.csv` (one row per
+//! scenario x planner), `meta.json` (revision, versions, seeds, resolved configs,
+//! machine) and plots as PNG and SVG, all written atomically (temporary file, then
+//! rename) so a failed run never leaves a half-written file over a good one.
+//!
+//! # Determinism
+//! Every planner sees the targets `Task::sample(scenario, Task::episode_seed(seed, e))`
+//! for episode `e`; every planner is reset before each episode and seeded from the
+//! task, so results do not depend on the thread that ran them. Wall-clock timings
+//! (`plan_ms`, `act_us_*`) are the only values that vary from run to run;
+//! `--no-timings` writes them as 0 for byte-identical files.
+//!
+//! # Fonts
+//! Plot text is rendered with plotters' `ab_glyph` backend from DejaVu Sans embedded in
+//! the binary (crate `dejavu`), registered at start-up, so text renders on a machine
+//! with no system fonts.
+
+pub mod cli;
+pub mod metrics;
+pub mod output;
+pub mod plots;
+pub mod registry;
+pub mod run;
+
+pub use metrics::{EpisodeRecord, Summary};
+pub use registry::{PlannerEntry, Registry};
+pub use run::{RunConfig, run_scenario};

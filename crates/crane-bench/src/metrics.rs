@@ -1,0 +1,238 @@
+//! Per-episode records and per-(scenario, planner) summaries.
+
+use crane_core::{DVec3, Outcome};
+use crane_sim::EpisodeSummary;
+
+/// One episode's row of `episodes.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    /// Scenario name.
+    pub scenario: String,
+    /// Planner name.
+    pub planner: String,
+    /// Episode number within the scenario (0-based).
+    pub episode: u32,
+    /// The target's seed.
+    pub seed: u64,
+    /// Target of the payload centre (m).
+    pub target: DVec3,
+    /// Outcome label: reached, collision, swing_limit, timeout, unreachable,
+    /// plan_failed, sim_diverged, error.
+    pub outcome: String,
+    /// What was hit, for collisions; the error message for errors.
+    pub detail: String,
+    /// Simulated time to the end (s).
+    pub time_s: f64,
+    /// Control steps.
+    pub steps: u32,
+    /// Payload path length (m).
+    pub path_m: f64,
+    /// Largest swing (deg).
+    pub max_swing_deg: f64,
+    /// RMS swing (deg).
+    pub rms_swing_deg: f64,
+    /// Swing at the end (deg).
+    pub residual_swing_deg: f64,
+    /// Distance to the target at the end (m).
+    pub final_error_m: f64,
+    /// Smallest clearance to obstacles and environment (m; empty when none).
+    pub min_clearance_m: f64,
+    /// Path planning wall time (ms).
+    pub plan_ms: f64,
+    /// Mean decision wall time (us).
+    pub act_us_mean: f64,
+    /// Largest decision wall time (us).
+    pub act_us_max: f64,
+    /// Controller fallbacks (safe actions after failed solves).
+    pub fallbacks: u64,
+    /// The episode's trace, kept for plots (not written to the CSV).
+    pub trace: Vec<crane_sim::TraceSample>,
+}
+
+impl EpisodeRecord {
+    /// Whether the episode reached the target.
+    pub fn success(&self) -> bool {
+        self.outcome == "reached"
+    }
+
+    /// A record from a simulated episode.
+    pub fn from_summary(
+        ids: (&str, &str, u32, u64, DVec3),
+        s: EpisodeSummary,
+        plan_ms: f64,
+    ) -> EpisodeRecord {
+        let detail = match &s.outcome {
+            Outcome::Collision { with } => with.clone(),
+            _ => String::new(),
+        };
+        EpisodeRecord {
+            scenario: ids.0.to_string(),
+            planner: ids.1.to_string(),
+            episode: ids.2,
+            seed: ids.3,
+            target: ids.4,
+            outcome: s.outcome.label().to_string(),
+            detail,
+            time_s: s.time_s,
+            steps: s.steps,
+            path_m: s.path_m,
+            max_swing_deg: s.max_swing_deg,
+            rms_swing_deg: s.rms_swing_deg,
+            residual_swing_deg: s.residual_swing_deg,
+            final_error_m: s.final_error_m,
+            min_clearance_m: s.min_clearance_m,
+            plan_ms,
+            act_us_mean: s.act_us_mean,
+            act_us_max: s.act_us_max,
+            fallbacks: s.fallbacks,
+            trace: s.trace,
+        }
+    }
+
+    /// A record of an episode that failed with an error or a panic inside the planner.
+    pub fn error(ids: (&str, &str, u32, u64, DVec3), message: String) -> EpisodeRecord {
+        let mut r = Self::from_summary(
+            ids,
+            EpisodeSummary::before_start(Outcome::PlanFailed, f64::INFINITY),
+            0.0,
+        );
+        r.outcome = "error".into();
+        r.detail = message;
+        r
+    }
+}
+
+/// One row of `summary.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Planner name.
+    pub planner: String,
+    /// Episodes run.
+    pub episodes: u32,
+    /// Episodes that reached the target.
+    pub successes: u32,
+    /// successes / episodes.
+    pub success_rate: f64,
+    /// Lower end of the 95 % Wilson interval.
+    pub success_ci_low: f64,
+    /// Upper end of the 95 % Wilson interval.
+    pub success_ci_high: f64,
+    /// Time to target over successes: median, first and third quartile (s).
+    pub time_s: [f64; 3],
+    /// Largest swing over successes: median, q1, q3 (deg).
+    pub max_swing_deg: [f64; 3],
+    /// Mean planning time (ms).
+    pub plan_ms_mean: f64,
+    /// Mean decision time (us).
+    pub act_us_mean: f64,
+}
+
+/// The 95 % Wilson score interval of `k` successes in `n` trials.
+pub fn wilson(k: u32, n: u32) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let n = f64::from(n);
+    let p = f64::from(k) / n;
+    let z2 = z * z;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = z * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / (1.0 + z2 / n);
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// Median and quartiles (linear interpolation between order statistics); NaN when
+/// `xs` is empty.
+pub fn quartiles(xs: &[f64]) -> [f64; 3] {
+    if xs.is_empty() {
+        return [f64::NAN; 3];
+    }
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let h = p * (v.len() - 1) as f64;
+        let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+        v[lo] + (h - lo as f64) * (v[hi] - v[lo])
+    };
+    [q(0.5), q(0.25), q(0.75)]
+}
+
+fn mean(xs: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { 0.0 } else { s / n as f64 }
+}
+
+impl Summary {
+    /// Summarises the records of one (scenario, planner).
+    pub fn of(records: &[&EpisodeRecord]) -> Summary {
+        let first = records.first();
+        let episodes = records.len() as u32;
+        let ok: Vec<&&EpisodeRecord> = records.iter().filter(|r| r.success()).collect();
+        let successes = ok.len() as u32;
+        let (lo, hi) = wilson(successes, episodes);
+        let times: Vec<f64> = ok.iter().map(|r| r.time_s).collect();
+        let swings: Vec<f64> = ok.iter().map(|r| r.max_swing_deg).collect();
+        Summary {
+            scenario: first.map(|r| r.scenario.clone()).unwrap_or_default(),
+            planner: first.map(|r| r.planner.clone()).unwrap_or_default(),
+            episodes,
+            successes,
+            success_rate: if episodes == 0 {
+                0.0
+            } else {
+                f64::from(successes) / f64::from(episodes)
+            },
+            success_ci_low: lo,
+            success_ci_high: hi,
+            time_s: quartiles(&times),
+            max_swing_deg: quartiles(&swings),
+            plan_ms_mean: mean(records.iter().map(|r| r.plan_ms)),
+            act_us_mean: mean(records.iter().map(|r| r.act_us_mean)),
+        }
+    }
+
+    /// Summaries of all (scenario, planner) groups, in the records' order.
+    pub fn all(records: &[EpisodeRecord]) -> Vec<Summary> {
+        let mut keys: Vec<(&str, &str)> = Vec::new();
+        for r in records {
+            let k = (r.scenario.as_str(), r.planner.as_str());
+            if !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+        keys.iter()
+            .map(|(s, p)| {
+                let group: Vec<&EpisodeRecord> = records
+                    .iter()
+                    .filter(|r| r.scenario == *s && r.planner == *p)
+                    .collect();
+                Summary::of(&group)
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_matches_a_hand_computed_interval() {
+        // 8 of 10: centre (0.8 + 0.19208) / 1.38415 = 0.71678, half 0.23645.
+        let (lo, hi) = wilson(8, 10);
+        assert!((lo - 0.4902).abs() < 1e-3, "{lo}");
+        assert!((hi - 0.9433).abs() < 1e-3, "{hi}");
+        let (lo, hi) = wilson(0, 20);
+        assert_eq!(lo, 0.0);
+        assert!((hi - 0.1611).abs() < 1e-3, "{hi}");
+    }
+
+    #[test]
+    fn quartiles_interpolate() {
+        assert_eq!(quartiles(&[4.0, 1.0, 3.0, 2.0, 5.0]), [3.0, 2.0, 4.0]);
+        assert_eq!(quartiles(&[1.0, 2.0]), [1.5, 1.25, 1.75]);
+        assert!(quartiles(&[])[0].is_nan());
+    }
+}

@@ -1,0 +1,452 @@
+//! Figures with plotters, as PNG and SVG: success rates with Wilson intervals, box
+//! plots of time and swing, the swing of one typical episode per planner, and the lift
+//! paths seen from above and from the side with the scene drawn (the paper's Figs 4-7).
+
+use std::path::Path;
+use std::sync::Once;
+
+use crane_core::{Scenario, SceneKind};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::metrics::{EpisodeRecord, Summary, quartiles};
+
+/// Registers the embedded DejaVu Sans as plotters' "sans-serif" (once per process).
+pub fn register_fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+fn colour(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+type PlotResult = Result<(), String>;
+
+fn err<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+/// Renders `draw` to `<stem>.png` and `<stem>.svg` in memory; returns (path, bytes).
+pub fn render(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    draw: &dyn Fn(&DrawingArea<BitMapBackend, Shift>) -> PlotResult,
+    draw_svg: &dyn Fn(&DrawingArea<SVGBackend, Shift>) -> PlotResult,
+) -> Result<Vec<(std::path::PathBuf, Vec<u8>)>, String> {
+    register_fonts();
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let area = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        area.fill(&WHITE).map_err(err)?;
+        draw(&area)?;
+        area.present().map_err(err)?;
+    }
+    let png = encode_png(&rgb, size)?;
+    let mut svg = String::new();
+    {
+        let area = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        area.fill(&WHITE).map_err(err)?;
+        draw_svg(&area)?;
+        area.present().map_err(err)?;
+    }
+    Ok(vec![
+        (dir.join(format!("{stem}.png")), png),
+        (dir.join(format!("{stem}.svg")), svg.into_bytes()),
+    ])
+}
+
+fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
+    let img = image::RgbImage::from_raw(w, h, rgb.to_vec()).ok_or("bad image buffer")?;
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .map_err(err)?;
+    Ok(out.into_inner())
+}
+
+/// Success rate per planner and scenario with 95 % Wilson intervals.
+pub fn success<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Summary]) -> PlotResult {
+    let scenarios = unique(s.iter().map(|x| x.scenario.as_str()));
+    let planners = unique(s.iter().map(|x| x.planner.as_str()));
+    let groups = scenarios.len() as f64;
+    let mut chart = ChartBuilder::on(area)
+        .caption("Success rate (95 % Wilson interval)", ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..groups, 0.0..1.05)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(scenarios.len().max(1) * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 1e-6 && i < scenarios.len() {
+                scenarios[i].to_string()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("success rate")
+        .draw()
+        .map_err(err)?;
+    let width = 0.8 / planners.len().max(1) as f64;
+    for (pi, p) in planners.iter().enumerate() {
+        let c = colour(pi);
+        let bars: Vec<&Summary> = s.iter().filter(|x| x.planner == *p).collect();
+        let series = bars.iter().filter_map(|b| {
+            let g = scenarios.iter().position(|x| *x == b.scenario)? as f64;
+            let x0 = g + 0.1 + width * pi as f64;
+            Some(Rectangle::new(
+                [(x0, 0.0), (x0 + width * 0.9, b.success_rate)],
+                c.filled(),
+            ))
+        });
+        chart
+            .draw_series(series)
+            .map_err(err)?
+            .label(*p)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+        let whiskers = bars.iter().filter_map(|b| {
+            let g = scenarios.iter().position(|x| *x == b.scenario)? as f64;
+            let xm = g + 0.1 + width * (pi as f64 + 0.45);
+            Some(PathElement::new(
+                vec![(xm, b.success_ci_low), (xm, b.success_ci_high)],
+                BLACK.stroke_width(2),
+            ))
+        });
+        chart.draw_series(whiskers).map_err(err)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerRight)
+}
+
+fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    position: SeriesLabelPosition,
+) -> PlotResult {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(err)
+}
+
+fn unique<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut v: Vec<&str> = Vec::new();
+    for x in it {
+        if !v.contains(&x) {
+            v.push(x);
+        }
+    }
+    v
+}
+
+/// Box plots (quartiles, whiskers at the extremes) of a metric over successful
+/// episodes, one box per (scenario, planner).
+pub fn boxes<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    records: &[EpisodeRecord],
+    title: &str,
+    y_desc: &str,
+    metric: fn(&EpisodeRecord) -> f64,
+) -> PlotResult {
+    let scenarios = unique(records.iter().map(|r| r.scenario.as_str()));
+    let planners = unique(records.iter().map(|r| r.planner.as_str()));
+    let ok: Vec<&EpisodeRecord> = records.iter().filter(|r| r.success()).collect();
+    let ymax = ok.iter().map(|r| metric(r)).fold(0.0, f64::max).max(1e-3) * 1.1;
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..scenarios.len().max(1) as f64, 0.0..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(scenarios.len().max(1) * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 1e-6 && i < scenarios.len() {
+                scenarios[i].to_string()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_desc)
+        .draw()
+        .map_err(err)?;
+    let width = 0.8 / planners.len().max(1) as f64;
+    for (pi, p) in planners.iter().enumerate() {
+        let c = colour(pi);
+        let mut shapes: Vec<PathElement<(f64, f64)>> = Vec::new();
+        let mut rects = Vec::new();
+        for (g, sc) in scenarios.iter().enumerate() {
+            let xs: Vec<f64> = ok
+                .iter()
+                .filter(|r| r.planner == *p && r.scenario == *sc)
+                .map(|r| metric(r))
+                .collect();
+            if xs.is_empty() {
+                continue;
+            }
+            let [med, q1, q3] = quartiles(&xs);
+            let lo = xs.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let x0 = g as f64 + 0.1 + width * pi as f64;
+            let (x1, xm) = (x0 + width * 0.85, x0 + width * 0.425);
+            rects.push(Rectangle::new([(x0, q1), (x1, q3)], c.mix(0.35).filled()));
+            rects.push(Rectangle::new([(x0, q1), (x1, q3)], c.stroke_width(2)));
+            shapes.push(PathElement::new(
+                vec![(x0, med), (x1, med)],
+                BLACK.stroke_width(2),
+            ));
+            shapes.push(PathElement::new(
+                vec![(xm, q3), (xm, hi)],
+                c.stroke_width(1),
+            ));
+            shapes.push(PathElement::new(
+                vec![(xm, q1), (xm, lo)],
+                c.stroke_width(1),
+            ));
+        }
+        chart
+            .draw_series(rects)
+            .map_err(err)?
+            .label(*p)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+        chart.draw_series(shapes).map_err(err)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+/// The typical episode of a planner: the successful one with the median time, else the
+/// first.
+pub fn typical<'a>(records: &[&'a EpisodeRecord]) -> Option<&'a EpisodeRecord> {
+    let mut ok: Vec<&&EpisodeRecord> = records.iter().filter(|r| r.success()).collect();
+    ok.sort_by(|a, b| {
+        a.time_s
+            .total_cmp(&b.time_s)
+            .then(a.episode.cmp(&b.episode))
+    });
+    ok.get(ok.len() / 2)
+        .map(|r| **r)
+        .or_else(|| records.first().copied())
+}
+
+/// Swing angle over time of one typical episode per planner, for one scenario.
+pub fn swing_trace<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    scenario: &Scenario,
+    records: &[EpisodeRecord],
+) -> PlotResult {
+    let planners = unique(records.iter().map(|r| r.planner.as_str()));
+    let picks: Vec<(usize, &EpisodeRecord)> = planners
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let mine: Vec<&EpisodeRecord> = records.iter().filter(|r| r.planner == *p).collect();
+            typical(&mine).map(|r| (i, r))
+        })
+        .collect();
+    let tmax = picks
+        .iter()
+        .flat_map(|(_, r)| r.trace.last().map(|t| t.time_s))
+        .fold(1.0, f64::max);
+    let ymax = picks
+        .iter()
+        .flat_map(|(_, r)| r.trace.iter().map(|t| t.swing_deg))
+        .fold(scenario.limits.theta_thr_deg, f64::max)
+        * 1.05;
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!(
+                "Swing angle, typical episode per planner: {}",
+                scenario.name
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..tmax, 0.0..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("swing (deg)")
+        .draw()
+        .map_err(err)?;
+    let thr = scenario.limits.theta_thr_deg;
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, thr), (tmax, thr)],
+            RED.stroke_width(1),
+        )))
+        .map_err(err)?
+        .label("theta_thr")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED.stroke_width(1)));
+    for (i, r) in picks {
+        let c = colour(i);
+        chart
+            .draw_series(LineSeries::new(
+                r.trace.iter().map(|t| (t.time_s, t.swing_deg)),
+                c.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(format!(
+                "{} (episode {}, {})",
+                r.planner, r.episode, r.outcome
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+/// Which projection of the lift paths to draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum View {
+    /// From above: x (horizontal) and y (vertical).
+    Top,
+    /// From the side, looking along x: y (horizontal) and z (vertical).
+    Side,
+}
+
+/// The payload paths of every episode, coloured by planner, over the scene's outlines
+/// (axis-aligned boxes of obstacles, environment and truck) and the target region.
+pub fn paths<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    scenario: &Scenario,
+    records: &[EpisodeRecord],
+    view: View,
+) -> PlotResult {
+    let proj = |p: glamx::DVec3| match view {
+        View::Top => (p.x, p.y),
+        View::Side => (p.y, p.z),
+    };
+    let items: Vec<_> = scenario
+        .scene
+        .items
+        .iter()
+        .filter(|i| i.kind != SceneKind::Ground && i.name != "scanned_ground")
+        .map(|i| (i, i.shape.compute_aabb(&i.pose)))
+        .collect();
+    let mut lo = (f64::INFINITY, f64::INFINITY);
+    let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut grow = |p: (f64, f64)| {
+        lo = (lo.0.min(p.0), lo.1.min(p.1));
+        hi = (hi.0.max(p.0), hi.1.max(p.1));
+    };
+    for (_, bb) in &items {
+        grow(proj(bb.mins.as_dvec3()));
+        grow(proj(bb.maxs.as_dvec3()));
+    }
+    for r in records {
+        for t in &r.trace {
+            grow(proj(t.payload));
+        }
+    }
+    grow(proj(scenario.payload.start));
+    if view == View::Side {
+        lo.1 = lo.1.min(0.0);
+    }
+    let pad = 0.5;
+    let (title, xd, yd) = match view {
+        View::Top => ("from above", "x (m)", "y (m)"),
+        View::Side => ("from the side", "y (m)", "z (m)"),
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("Lift paths {title}: {}", scenario.name),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d((lo.0 - pad)..(hi.0 + pad), (lo.1 - pad)..(hi.1 + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(xd)
+        .y_desc(yd)
+        .draw()
+        .map_err(err)?;
+    for (item, bb) in &items {
+        let (a, b) = (proj(bb.mins.as_dvec3()), proj(bb.maxs.as_dvec3()));
+        let fill = match item.kind {
+            SceneKind::Truck => RGBColor(170, 170, 170),
+            SceneKind::Obstacle => RGBColor(160, 100, 50),
+            _ => RGBColor(210, 180, 140),
+        };
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [a, b],
+                fill.mix(0.6).filled(),
+            )))
+            .map_err(err)?;
+    }
+    let t = &scenario.target;
+    let (tlo, thi) = (
+        t.center - glamx::DVec3::new(t.half_extents[0], t.half_extents[1], 0.0),
+        t.center + glamx::DVec3::new(t.half_extents[0], t.half_extents[1], 0.0),
+    );
+    let (a, b) = (proj(tlo), proj(thi));
+    let region = if view == View::Side {
+        [(a.0, a.1 - 0.05), (b.0, b.1 + 0.05)]
+    } else {
+        [a, b]
+    };
+    chart
+        .draw_series(std::iter::once(Rectangle::new(region, RED.stroke_width(2))))
+        .map_err(err)?
+        .label("target region")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], RED.stroke_width(2)));
+    let planners = unique(records.iter().map(|r| r.planner.as_str()));
+    for (pi, p) in planners.iter().enumerate() {
+        let c = colour(pi);
+        let mut first = true;
+        for r in records.iter().filter(|r| r.planner == *p) {
+            let s = chart
+                .draw_series(LineSeries::new(
+                    r.trace.iter().map(|t| proj(t.payload)),
+                    c.mix(0.55).stroke_width(1),
+                ))
+                .map_err(err)?;
+            if first {
+                s.label(*p).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2))
+                });
+                first = false;
+            }
+        }
+    }
+    let start = proj(scenario.payload.start);
+    chart
+        .draw_series(std::iter::once(Circle::new(start, 5, BLACK.filled())))
+        .map_err(err)?
+        .label("start")
+        .legend(|(x, y)| Circle::new((x + 6, y), 4, BLACK.filled()));
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}

@@ -1,0 +1,172 @@
+//! Paired, parallel runs: every planner on the same seeded targets, episodes spread over
+//! threads, results in a fixed order whatever the thread count.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use crane_core::{Outcome, Scenario, Task};
+use crane_sim::{Env, EpisodeSummary, RunOptions, SimConfig, run_task};
+
+use crate::metrics::EpisodeRecord;
+use crate::registry::{PlannerEntry, PlannerPair};
+
+/// How to run a scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunConfig {
+    /// Episodes (targets) per planner.
+    pub episodes: u32,
+    /// Base seed of the targets.
+    pub seed: u64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Measure wall-clock timings (otherwise they are written as 0).
+    pub timings: bool,
+}
+
+/// The target of episode `e`: the same for every planner.
+pub fn episode_task(scenario: &Arc<Scenario>, seed: u64, e: u32) -> Task {
+    Task::sample(Arc::clone(scenario), Task::episode_seed(seed, e))
+}
+
+fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic".into()
+    }
+}
+
+/// Runs one episode of a planner pair: plan (if any), then control.
+fn run_one(
+    env: &mut Env,
+    pair: &mut PlannerPair,
+    task: Task,
+    timings: bool,
+) -> (EpisodeSummary, f64) {
+    let opts = RunOptions {
+        trace: true,
+        clearance: true,
+    };
+    let (plan, plan_ms) = match pair.planner.as_mut() {
+        Some(planner) => {
+            let t0 = Instant::now();
+            let plan = planner.plan(&task, &pair.budget);
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            match plan {
+                Ok(p) => (Some(p), ms),
+                Err(_) => {
+                    let summary = EpisodeSummary::before_start(
+                        Outcome::PlanFailed,
+                        (task.scenario.payload.start - task.target).length(),
+                    );
+                    return (summary, if timings { ms } else { 0.0 });
+                }
+            }
+        }
+        None => (None, 0.0),
+    };
+    let mut s = run_task(env, pair.controller.as_mut(), task, plan.as_ref(), opts);
+    if !timings {
+        s.act_us_mean = 0.0;
+        s.act_us_max = 0.0;
+    }
+    (s, if timings { plan_ms } else { 0.0 })
+}
+
+/// Per-thread state: an env and the planners built for this scenario.
+struct Worker<'a> {
+    scenario: &'a Arc<Scenario>,
+    entries: &'a [PlannerEntry],
+    env: Option<Env>,
+    pairs: Vec<Option<Result<PlannerPair, String>>>,
+}
+
+impl Worker<'_> {
+    fn job(&mut self, p: usize, e: u32, cfg: &RunConfig) -> EpisodeRecord {
+        let task = episode_task(self.scenario, cfg.seed, e);
+        let entry = self.entries[p];
+        let ids = (
+            self.scenario.name.as_str(),
+            entry.name,
+            e,
+            task.seed,
+            task.target,
+        );
+        if self.pairs[p].is_none() {
+            self.pairs[p] = Some((entry.build)(self.scenario));
+        }
+        let pair = match self.pairs[p].as_mut() {
+            Some(Ok(pair)) => pair,
+            Some(Err(msg)) => return EpisodeRecord::error(ids, msg.clone()),
+            None => unreachable!("built above"),
+        };
+        let env = match &mut self.env {
+            Some(env) => env,
+            slot @ None => match Env::new(task.clone(), SimConfig::default()) {
+                Ok(env) => slot.insert(env),
+                Err(e) => return EpisodeRecord::error(ids, e.to_string()),
+            },
+        };
+        let result = catch_unwind(AssertUnwindSafe(|| run_one(env, pair, task, cfg.timings)));
+        match result {
+            Ok((summary, plan_ms)) => EpisodeRecord::from_summary(ids, summary, plan_ms),
+            Err(p_err) => {
+                // The env and the planner may be left inconsistent: rebuild both.
+                self.env = None;
+                self.pairs[p] = None;
+                EpisodeRecord::error(ids, format!("panic: {}", panic_message(p_err.as_ref())))
+            }
+        }
+    }
+}
+
+/// Runs every entry on `cfg.episodes` targets of `scenario`; `progress` is called
+/// after each episode with the number done. Records come ordered by planner, then
+/// episode.
+pub fn run_scenario(
+    scenario: &Arc<Scenario>,
+    entries: &[PlannerEntry],
+    cfg: &RunConfig,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<EpisodeRecord> {
+    let per = cfg.episodes as usize;
+    let jobs = entries.len() * per;
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<EpisodeRecord>>> = Mutex::new(vec![None; jobs]);
+    std::thread::scope(|scope| {
+        for _ in 0..cfg.threads.max(1).min(jobs.max(1)) {
+            scope.spawn(|| {
+                let mut w = Worker {
+                    scenario,
+                    entries,
+                    env: None,
+                    pairs: (0..entries.len()).map(|_| None).collect(),
+                };
+                loop {
+                    let j = next.fetch_add(1, Ordering::Relaxed);
+                    if j >= jobs {
+                        break;
+                    }
+                    // Interleave planners so that progress shows all of them.
+                    let (e, p) = (j / entries.len(), j % entries.len());
+                    let rec = w.job(p, e as u32, cfg);
+                    if let Ok(mut r) = results.lock() {
+                        r[p * per + e] = Some(rec);
+                    }
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+        .into_iter()
+        .flatten()
+        .collect()
+}

@@ -1,0 +1,146 @@
+//! The runner with test-only controllers: paired seeds, thread-count independence,
+//! a panicking planner recorded as an error while the run goes on.
+
+use std::sync::Arc;
+
+use crane_bench::registry::PlannerPair;
+use crane_bench::{PlannerEntry, RunConfig, run_scenario};
+use crane_core::{Action, Budget, Controller, CtrlError, DVec3, Observation, Plan, Scenario, Task};
+
+/// Lifts the payload 1 m and holds: deterministic, never reaches.
+struct Lift {
+    start: DVec3,
+}
+
+impl Controller for Lift {
+    fn reset(&mut self, task: &Task, _: Option<&Plan>) -> Result<(), CtrlError> {
+        self.start = task.scenario.tip_for(task.scenario.payload.start);
+        Ok(())
+    }
+    fn act(&mut self, obs: &Observation) -> Action {
+        let goal = self.start + DVec3::Z;
+        Action::TipDelta((goal - obs.tip_pos) * 0.2)
+    }
+}
+
+/// Panics on the third step of episodes whose target has x > -4.3.
+struct Flaky {
+    steps: u32,
+    bad: bool,
+}
+
+impl Controller for Flaky {
+    fn reset(&mut self, task: &Task, _: Option<&Plan>) -> Result<(), CtrlError> {
+        self.steps = 0;
+        self.bad = task.target.x > -4.3;
+        Ok(())
+    }
+    fn act(&mut self, _: &Observation) -> Action {
+        self.steps += 1;
+        assert!(!(self.bad && self.steps == 3), "flaky controller failed");
+        Action::TipDelta(DVec3::ZERO)
+    }
+}
+
+fn lift(_: &Scenario) -> Result<PlannerPair, String> {
+    Ok(PlannerPair {
+        planner: None,
+        budget: Budget::default(),
+        controller: Box::new(Lift { start: DVec3::ZERO }),
+        config: "lift 1 m".into(),
+    })
+}
+
+fn flaky(_: &Scenario) -> Result<PlannerPair, String> {
+    Ok(PlannerPair {
+        planner: None,
+        budget: Budget::default(),
+        controller: Box::new(Flaky {
+            steps: 0,
+            bad: false,
+        }),
+        config: "flaky".into(),
+    })
+}
+
+fn ok() -> Result<(), String> {
+    Ok(())
+}
+
+fn entries() -> Vec<PlannerEntry> {
+    vec![
+        PlannerEntry {
+            name: "lift",
+            description: "test",
+            build: lift,
+            available: ok,
+        },
+        PlannerEntry {
+            name: "flaky",
+            description: "test",
+            build: flaky,
+            available: ok,
+        },
+    ]
+}
+
+fn scenario() -> Arc<Scenario> {
+    let mut s = Scenario::by_name("loading_free").expect("scenario");
+    s.limits.max_steps = 30;
+    Arc::new(s)
+}
+
+fn cfg(threads: usize) -> RunConfig {
+    RunConfig {
+        episodes: 6,
+        seed: 42,
+        threads,
+        timings: false,
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let s = scenario();
+    let e = entries();
+    let one = run_scenario(&s, &e, &cfg(1), &|_| {});
+    let two = run_scenario(&s, &e, &cfg(2), &|_| {});
+    assert_eq!(one.len(), 12);
+    assert_eq!(one, two);
+}
+
+#[test]
+fn every_planner_sees_the_same_targets() {
+    let s = scenario();
+    let recs = run_scenario(&s, &entries(), &cfg(2), &|_| {});
+    let (a, b) = recs.split_at(6);
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!((x.episode, x.seed, x.target), (y.episode, y.seed, y.target));
+    }
+}
+
+#[test]
+fn a_panic_is_recorded_as_that_episodes_error_and_the_run_goes_on() {
+    let s = scenario();
+    let recs = run_scenario(&s, &entries(), &cfg(2), &|_| {});
+    let flaky: Vec<_> = recs.iter().filter(|r| r.planner == "flaky").collect();
+    let errors = flaky.iter().filter(|r| r.outcome == "error").count();
+    let bad = flaky.iter().filter(|r| r.target.x > -4.3).count();
+    assert!(
+        bad > 0 && bad < 6,
+        "the seeds give both kinds of target: {bad}"
+    );
+    assert_eq!(errors, bad);
+    for r in flaky.iter().filter(|r| r.outcome == "error") {
+        assert!(r.detail.contains("flaky controller failed"), "{}", r.detail);
+    }
+    for r in flaky.iter().filter(|r| r.outcome != "error") {
+        assert_eq!(r.outcome, "timeout");
+        assert_eq!(r.steps, 30);
+    }
+    assert!(
+        recs.iter()
+            .filter(|r| r.planner == "lift")
+            .all(|r| r.outcome == "timeout")
+    );
+}
