@@ -144,3 +144,32 @@ fn a_panic_is_recorded_as_that_episodes_error_and_the_run_goes_on() {
             .all(|r| r.outcome == "timeout")
     );
 }
+
+#[test]
+fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
+    use clap::Parser;
+    let out = std::env::temp_dir().join(format!("crane-bench-flaky-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let args = crane_bench::cli::Args::parse_from([
+        "bench-planners",
+        "--scenario",
+        "loading_free",
+        "--episodes",
+        "4",
+        "--seed",
+        "42",
+        "--no-plots",
+        "--quiet",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    let registry = crane_bench::Registry { entries: entries() };
+    let code = crane_bench::cli::main_with(args, &registry);
+    assert_eq!(code, std::process::ExitCode::SUCCESS);
+    let text = std::fs::read_to_string(out.join("episodes.csv")).expect("episodes.csv");
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 8);
+    assert!(rows.iter().any(|r| r.starts_with("loading_free,flaky,") && r.contains(",error,0,")));
+    assert!(rows.iter().any(|r| r.contains("flaky controller failed")));
+    let _ = std::fs::remove_dir_all(&out);
+}

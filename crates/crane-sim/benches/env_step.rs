@@ -1,6 +1,11 @@
 //! Environment steps per second, single thread, for each scenario with its own rope and
 //! with 2, 4, 8 and 16 links. Run: `cargo bench -p crane-sim --bench env_step`.
 //!
+//! `cargo bench -p crane-sim --bench env_step -- --sweep` instead measures the solver
+//! settings behind the defaults: for each (physics steps per control step, solver
+//! iterations, PGS sweeps, links) the peak rope stretch while the tip slews at
+//! 1 m/s^2 up to 1 m/s and stops, and the env steps per second.
+//!
 //! The action stream imitates a policy in training: a noisy move that lifts the payload
 //! and heads for the target, seeded; episodes are reset (and the reset paid for) when
 //! they end. Each configuration is timed three times and the best run is reported,
@@ -28,6 +33,10 @@ fn run(s: &Arc<Scenario>, links: Option<u32>, steps: u32) -> f64 {
         rope_links: links,
         ..SimConfig::default()
     };
+    run_with(s, cfg, steps)
+}
+
+fn run_with(s: &Arc<Scenario>, cfg: SimConfig, steps: u32) -> f64 {
     let mut env = Env::new(Task::sample(Arc::clone(s), 0), cfg).expect("env");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut seed = 0;
@@ -63,7 +72,46 @@ fn best_of_three(s: &Arc<Scenario>, links: Option<u32>) -> f64 {
     (0..3).map(|_| run(s, links, steps)).fold(0.0, f64::max)
 }
 
+fn sweep() {
+    println!(
+        "# solver sweep on unloading_free: peak rope stretch under a 1 m/s^2 slew, env steps/s"
+    );
+    let base = Scenario::by_name("unloading_free").expect("scenario");
+    for (substeps, iters, pgs) in [
+        (6, 4, 4),
+        (6, 4, 1),
+        (6, 8, 1),
+        (6, 2, 4),
+        (3, 4, 4),
+        (3, 8, 4),
+        (12, 4, 1),
+        (12, 4, 4),
+    ] {
+        for links in [2u32, 3, 4, 8] {
+            let mut s = base.clone();
+            s.limits.physics_substeps = substeps;
+            let s = Arc::new(s);
+            let cfg = SimConfig {
+                solver_iterations: iters,
+                pgs_iterations: pgs,
+                rope_links: Some(links),
+                ..SimConfig::default()
+            };
+            let stretch = crane_sim::probe::peak_stretch_under_slew(&s, &cfg);
+            let speed = run_with(&s, cfg, 1500);
+            println!(
+                "solver_sweep substeps={substeps} iterations={iters} pgs={pgs} links={links} stretch_pct={:.3} env_steps_per_s={speed:.0}",
+                stretch * 100.0
+            );
+        }
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--sweep") {
+        sweep();
+        return;
+    }
     println!("# env steps/s, single thread, best of 3 runs of 3000 steps (resets included)");
     for name in SCENARIOS {
         let s = Arc::new(Scenario::by_name(name).expect("scenario"));

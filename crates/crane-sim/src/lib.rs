@@ -26,6 +26,7 @@
 //! rope's stretch is governed by the solver iterations, not by the step count.
 
 mod env;
+pub mod probe;
 mod runner;
 mod world;
 

@@ -5,93 +5,15 @@
 
 mod common;
 
-use crane_core::{Actuator, DVec3, JointPos, Scenario};
-use crane_sim::{CraneWorld, SimConfig};
+use crane_sim::SimConfig;
+use crane_sim::probe::{SlewProfile, lifted_world, peak_stretch_under_slew};
 use nalgebra::{DMatrix, SymmetricEigen};
-
-/// A world for `name` with the payload lifted `lift` m and settled; returns the world,
-/// the joints and the physics step.
-fn lifted_world(s: &Scenario, cfg: &SimConfig, lift: f64) -> (CraneWorld, JointPos, f64) {
-    let tip0 = s.tip_for(s.payload.start);
-    let q0 = s.crane.ik(tip0, std::f64::consts::PI).joints;
-    let mut w = CraneWorld::build(s, &q0, cfg);
-    let dt = s.limits.control_period_s / f64::from(s.limits.physics_substeps);
-    // Lift slowly (0.2 m/s) along the vertical, then let it settle for 6 s.
-    let n = (lift / (0.2 * dt)) as usize;
-    let mut q = q0;
-    for k in 0..=n {
-        let tip = tip0 + DVec3::Z * (lift * k as f64 / n as f64);
-        q = s.crane.ik(tip, q.slew_rad).joints;
-        w.set_crane_target(&s.crane, &q);
-        w.step();
-    }
-    for _ in 0..(6.0 / dt) as usize {
-        w.set_crane_target(&s.crane, &q);
-        w.step();
-    }
-    (w, q, dt)
-}
-
-/// Slews the tip sideways with a trapezoidal speed profile of acceleration `acc`
-/// (m/s^2 at the tip's radius) up to `speed`, then stops at the same rate and holds;
-/// calls `each` after every physics step.
-#[allow(clippy::too_many_arguments)]
-fn slew_profile(
-    s: &Scenario,
-    w: &mut CraneWorld,
-    q: JointPos,
-    dt: f64,
-    acc: f64,
-    speed: f64,
-    hold_s: f64,
-    mut each: impl FnMut(&CraneWorld, f64),
-) {
-    let radius = (s.crane.tip(&q) - s.crane.slew_origin).truncate().length();
-    let (alpha, omega) = (acc / radius, speed / radius);
-    let t_acc = omega / alpha;
-    let total = 3.0 * t_acc + hold_s;
-    let mut a = Actuator {
-        pos: q.slew_rad,
-        vel: 0.0,
-    };
-    let mut t = 0.0;
-    while t < total {
-        let accel = if t < t_acc {
-            alpha
-        } else if t < 2.0 * t_acc {
-            0.0
-        } else if t < 3.0 * t_acc {
-            -alpha
-        } else {
-            0.0
-        };
-        a.vel = if t < 3.0 * t_acc {
-            a.vel + accel * dt
-        } else {
-            0.0
-        };
-        a.pos += a.vel * dt;
-        let qq = JointPos {
-            slew_rad: a.pos,
-            ..q
-        };
-        w.set_crane_target(&s.crane, &qq);
-        w.step();
-        t += dt;
-        each(w, t);
-    }
-}
 
 #[test]
 fn rope_stretch_stays_under_one_percent_while_the_tip_accelerates_and_stops() {
     for name in ["unloading_free", "loading_free"] {
         let s = common::scenario(name);
-        let cfg = SimConfig::default();
-        let (mut w, q, dt) = lifted_world(&s, &cfg, 1.0);
-        let mut peak: f64 = w.rope_stretch(s.rope.length_m);
-        slew_profile(&s, &mut w, q, dt, 1.0, 1.0, 3.0, |w, _| {
-            peak = peak.max(w.rope_stretch(s.rope.length_m));
-        });
+        let peak = peak_stretch_under_slew(&s, &SimConfig::default());
         eprintln!("{name}: peak stretch {:.3} %", peak * 100.0);
         assert!(
             peak < 0.01,
@@ -173,14 +95,15 @@ fn free_swing_has_the_period_of_the_equivalent_pendulum_and_does_not_grow() {
     // the column's axis) starts a small swing; then the tip holds still.
     let mut t = Vec::new();
     let mut y = Vec::new();
-    let mut t_stop = 0.0;
-    slew_profile(&s, &mut w, q, dt, 0.5, 0.15, 40.0, |w, time| {
+    let jog = SlewProfile {
+        acc_m_s2: 0.5,
+        speed_m_s: 0.15,
+        hold_s: 40.0,
+    };
+    jog.drive(&s, &mut w, q, dt, |w, time| {
         let d = w.pos(w.hook) - w.tip();
         t.push(time);
         y.push(d.y.atan2(-d.z));
-        if t_stop == 0.0 && time > 1.0 {
-            t_stop = time;
-        }
     });
     let keep = t.iter().position(|tt| *tt > 3.0).expect("samples");
     let (period, first, last) = period_and_peaks(&t[keep..], &y[keep..]);
