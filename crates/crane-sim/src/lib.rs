@@ -16,14 +16,33 @@
 //!   lift-off) ends the episode as `Collision { with }`.
 //!
 //! # Solver settings, as measured
-//! Joint type: impulse joints. A multibody chain keeps its length exactly but costs
-//! 10-60x more per step and does not swing from a moved kinematic root; impulse joints
-//! to a kinematic tip swing as a pendulum should. The numbers that chose the defaults of
-//! [`SimConfig`] come from `cargo bench -p crane-sim --bench env_step` and the tests
-//! `rope_stretch_*` and `free_swing_*` (see the README's table):
-//! rapier's solver iterations are substeps of its soft-TGS solver, so one physics step
-//! of 1/60 s with several solver iterations costs less than many small steps, and the
-//! rope's stretch is governed by the solver iterations, not by the step count.
+//! Joint type: impulse joints. The trial build of this stack (shared/STACK.md) measured a
+//! multibody chain at 150-2,100 us per physics step against 12-83 us for impulse joints,
+//! a 20-link multibody chain blowing up when dragged over a box, and a multibody rope
+//! hanging from a kinematic body not swinging when that body moves; impulse joints to
+//! the kinematic tip swing as a pendulum should (test `free_swing_*`).
+//!
+//! Solver settings: `cargo bench -p crane-sim --bench env_step -- --sweep` measures the
+//! peak rope stretch while the lifted payload is slewed at 1 m/s^2 to 1 m/s and stopped
+//! (the acceptance profile), and env steps per second, on unloading_free. One run
+//! (2-core machine, loaded by other builds, so compare speeds within a row group):
+//!
+//! | physics steps / control step | solver iterations | PGS sweeps | 2 links | 3 links | 4 links | 8 links |
+//! |---|---|---|---|---|---|---|
+//! | 6 (1/60 s) | 4 | 4 | 0.25 % | **0.53 %** | 0.98 % | 3.9 % |
+//! | 6 | 4 | 1 | 1.0 % | 2.2 % | 3.9 % | 16 % |
+//! | 6 | 8 | 1 | 0.25 % | 0.53 % | 0.98 % | 3.9 % |
+//! | 6 | 2 | 4 | 0.98 % | 2.1 % | 3.9 % | diverges |
+//! | 3 (1/30 s) | 8 | 4 | 0.25 % | 0.53 % | 0.98 % | 3.9 % |
+//! | 12 (1/120 s) | 4 | 4 | 0.06 % | 0.13 % | 0.24 % | 0.98 % |
+//!
+//! The stretch is set by the product of physics steps and solver iterations (each
+//! iteration is a substep of rapier's soft-TGS solver) and by the PGS sweeps, against
+//! the 200:1 mass ratio of payload to rope link. The default, 3 links at 6 x 4 x 4,
+//! keeps the stretch at half the 1 % limit; in the same run it stepped about 10,500
+//! env steps/s against 12,300 for 3 x 8 x 4 (same stretch, 1/30 s contact detection) and
+//! 6,200 for 12 x 4 x 4. More links need proportionally more substeps: 8 links stay
+//! under 1 % only at 12 x 4 x 4 (2,450 steps/s).
 
 mod env;
 pub mod probe;
