@@ -44,6 +44,62 @@ fn always() -> Result<(), String> {
     Ok(())
 }
 
+/// The RRT* budget in the harness: the iteration limit binds (so results do not depend
+/// on the machine's speed); the time limit is only a safety net.
+pub const RRT_BUDGET: Budget = Budget {
+    max_time: std::time::Duration::from_secs(10),
+    max_iterations: 4000,
+};
+
+fn mpc(s: &Scenario) -> Result<(Box<dyn Controller>, String), String> {
+    let cfg = crane_mpc::MpcConfig::from_scenario(s).map_err(|e| e.to_string())?;
+    let desc = format!("{cfg:?}");
+    let c = crane_mpc::direct_mpc(cfg).map_err(|e| e.to_string())?;
+    Ok((Box::new(c), desc))
+}
+
+fn track(s: &Scenario) -> Result<(Box<dyn Controller>, String), String> {
+    let cfg = crane_mpc::TrackConfig::from_scenario(s).map_err(|e| e.to_string())?;
+    let desc = format!("{cfg:?}");
+    let c = crane_mpc::tracker(cfg).map_err(|e| e.to_string())?;
+    Ok((Box::new(c), desc))
+}
+
+fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, String), String> {
+    let cfg = crane_rrt::RrtConfig::from_scenario(s)
+        .and_then(|c| c.resolved(s))
+        .map_err(|e| e.to_string())?;
+    let desc = format!("{cfg:?}; budget {RRT_BUDGET:?}");
+    let p = crane_rrt::RrtStar::new(cfg).map_err(|e| e.to_string())?;
+    Ok((Box::new(p), desc))
+}
+
+/// Builds a controller and describes its resolved configuration.
+type ControllerCtor = fn(&Scenario) -> Result<(Box<dyn Controller>, String), String>;
+
+fn pair(
+    planned: bool,
+    controller: ControllerCtor,
+    s: &Scenario,
+) -> Result<PlannerPair, String> {
+    let (controller, ccfg) = controller(s)?;
+    if !planned {
+        return Ok(PlannerPair {
+            planner: None,
+            budget: Budget::default(),
+            controller,
+            config: ccfg,
+        });
+    }
+    let (planner, pcfg) = rrt(s)?;
+    Ok(PlannerPair {
+        planner: Some(planner),
+        budget: RRT_BUDGET,
+        controller,
+        config: format!("rrt: {pcfg}; controller: {ccfg}"),
+    })
+}
+
 /// The planners.
 #[derive(Debug, Clone, Default)]
 pub struct Registry {
@@ -54,8 +110,36 @@ pub struct Registry {
 impl Registry {
     /// The built-in planners of this workspace.
     pub fn builtin() -> Registry {
-        let _ = always;
-        Registry { entries: vec![] }
+        let e = |name, description, build: Constructor| PlannerEntry {
+            name,
+            description,
+            build,
+            available: always,
+        };
+        Registry {
+            entries: vec![
+                e(
+                    "direct-track",
+                    "operator's direct path (up, across, down), proportional tip tracker",
+                    |s| pair(false, track, s),
+                ),
+                e(
+                    "direct-mpc",
+                    "operator's direct path tracked by the swing-suppression MPC (clarabel)",
+                    |s| pair(false, mpc, s),
+                ),
+                e(
+                    "rrt-track",
+                    "RRT* lift path (parry checks), proportional tip tracker",
+                    |s| pair(true, track, s),
+                ),
+                e(
+                    "rrt-mpc",
+                    "RRT* lift path tracked by the swing-suppression MPC",
+                    |s| pair(true, mpc, s),
+                ),
+            ],
+        }
     }
 
     /// The entry called `name`.

@@ -169,7 +169,10 @@ fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
     let text = std::fs::read_to_string(out.join("episodes.csv")).expect("episodes.csv");
     let rows: Vec<&str> = text.lines().skip(1).collect();
     assert_eq!(rows.len(), 8);
-    assert!(rows.iter().any(|r| r.starts_with("loading_free,flaky,") && r.contains(",error,0,")));
+    assert!(
+        rows.iter()
+            .any(|r| r.starts_with("loading_free,flaky,") && r.contains(",error,0,"))
+    );
     assert!(rows.iter().any(|r| r.contains("flaky controller failed")));
     let _ = std::fs::remove_dir_all(&out);
 }
