@@ -311,3 +311,38 @@ fn list_prints_one_line_per_scenario_and_planner() {
     }
     assert!(text.contains("planners:"));
 }
+
+/// Success rate of one planner over 20 episodes of a scenario, read from summary.csv.
+fn success_rate(scenario: &str, planner: &str) -> f64 {
+    let out = tmp(&format!("rate-{scenario}-{planner}"));
+    let o = out.to_string_lossy().to_string();
+    let args = [
+        "--scenario",
+        scenario,
+        "--planners",
+        planner,
+        "--episodes",
+        "20",
+        "--out",
+        &o,
+        "--quiet",
+        "--no-plots",
+    ];
+    let r = run(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (h, rows) = read_csv(&out.join("summary.csv"));
+    let _ = std::fs::remove_dir_all(&out);
+    rows[0][col(&h, "success_rate")].parse().expect("rate")
+}
+
+#[test]
+fn rrt_mpc_clears_the_fence_and_direct_mpc_lifts_the_free_scenes() {
+    for s in ["unloading_fence", "loading_fence"] {
+        let rate = success_rate(s, "rrt-mpc");
+        assert!(rate >= 0.95, "rrt-mpc on {s}: {rate}");
+    }
+    for s in ["loading_free", "unloading_free"] {
+        let rate = success_rate(s, "direct-mpc");
+        assert!(rate >= 0.98, "direct-mpc on {s}: {rate}");
+    }
+}

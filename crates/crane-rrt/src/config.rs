@@ -20,12 +20,23 @@ pub struct RrtConfig {
     /// the rope length. `None` takes it from the scenario: rope length times
     /// sin(theta_thr), about 1.03 m for a 3 m rope and 20 deg (default: None).
     pub swing_margin_m: Option<f64>,
+    /// Downward margin: how far the load's lowest parts (hook and payload) are extended
+    /// straight down for every state and motion check, so that the planned path keeps
+    /// this vertical clearance (beyond `safety_m`) for a load that in execution hangs
+    /// lower than the rigid model says (rope stretch, the column pitching on its sling,
+    /// the tracker's vertical error). It does not apply to the lift off the start
+    /// surface nor to the final descent onto the goal, which are checked with the
+    /// exact load. Non-negative (m) (default: 0.3).
+    pub below_m: f64,
     /// Distance kept between the (inflated) load and every obstacle (m) (default: 0.02).
     pub safety_m: f64,
     /// Height of the vertical lift off the start surface that begins every path; on it
-    /// the resting payload may touch its start surface (m). Must exceed `safety_m`
-    /// (default: 0.1).
-    pub lift_m: f64,
+    /// the resting payload may touch its start surface, and at its top the load with
+    /// its margins must be clear, so it must exceed `below_m + safety_m` (m). `None`
+    /// derives it per task: the lowest height on a 1 cm grid above `below_m + safety_m`
+    /// where the load with its margins is clear (0.33 m with the defaults on a flat
+    /// surface) (default: None).
+    pub lift_m: Option<f64>,
     /// Steps shorter than this are not resolved when an edge is checked against the
     /// crane's reach: an edge may leave the reach by less than this (m) (default: 0.001).
     pub reach_tolerance_m: f64,
@@ -47,8 +58,9 @@ impl Default for RrtConfig {
             range_m: 3.0,
             goal_bias: 0.05,
             swing_margin_m: None,
+            below_m: 0.3,
             safety_m: 0.02,
-            lift_m: 0.1,
+            lift_m: None,
             reach_tolerance_m: 0.001,
             informed: true,
             shortcut_attempts: 400,
@@ -116,15 +128,23 @@ impl RrtConfig {
                 format!("must be a non-negative number, found {}", self.safety_m),
             ));
         }
-        positive("lift_m", self.lift_m)?;
-        if !(self.lift_m > self.safety_m) {
+        if !(self.below_m >= 0.0 && self.below_m.is_finite()) {
             return Err(invalid(
-                "lift_m",
-                format!(
-                    "must exceed safety_m ({}) so that the lifted load is clear of its start surface, found {}",
-                    self.safety_m, self.lift_m
-                ),
+                "below_m",
+                format!("must be a non-negative number, found {}", self.below_m),
             ));
+        }
+        if let Some(lift) = self.lift_m {
+            positive("lift_m", lift)?;
+            let bound = self.below_m + self.safety_m;
+            if !(lift > bound) {
+                return Err(invalid(
+                    "lift_m",
+                    format!(
+                        "must exceed below_m + safety_m ({bound}) so that the lifted load with its margins is clear of its start surface, found {lift}"
+                    ),
+                ));
+            }
         }
         positive("reach_tolerance_m", self.reach_tolerance_m)?;
         positive("clearance_step_m", self.clearance_step_m)?;
@@ -171,7 +191,8 @@ impl RrtConfig {
     }
 
     /// This config with the scenario-dependent defaults filled in (the swing margin),
-    /// as a run used it: what to record beside the results.
+    /// as a run used it: what to record beside the results. A derived lift (`lift_m =
+    /// None`) stays `None`: it is found per task.
     pub fn resolved(&self, scenario: &Scenario) -> Result<RrtConfig, ConfigError> {
         Ok(RrtConfig {
             swing_margin_m: Some(self.swing_margin_for(scenario)?),

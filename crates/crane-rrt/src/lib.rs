@@ -6,13 +6,16 @@
 //!   inverse kinematics accepts; edges are checked against the reach with a provable
 //!   distance bound, not by sampling;
 //! - validity ([`validity`]): the rope, hook and payload below the tip, inflated to the
-//!   envelope of their swing ([`load`]) and a safety distance, must touch no scene item
+//!   envelope of their swing, extended downwards by a vertical clearance margin
+//!   ([`load`]) and dilated by a safety distance, must touch no scene item
 //!   ([`scene`]: a parry BVH over obstacles, environment meshes and truck, plus the
 //!   ground half-space); edges by parry's exact linear shape cast, since the load only
 //!   translates with the tip;
 //! - problem definition ([`problem`]): the resting start, a vertical lift off the start
-//!   surface (the only place that surface may be touched), the goal over the target;
-//!   invalid starts and goals are reported without searching;
+//!   surface (the only place that surface may be touched) up to where the envelope is
+//!   clear, the pre-goal over the goal where it is clear again, and a final vertical
+//!   descent to the goal over the target (checked with the exact load); invalid starts
+//!   and goals are reported without searching;
 //! - planner ([`planner`]): k-nearest RRT* with goal bias, steering range, informed
 //!   sampling after the first solution, a [`planner::Termination`] on iterations and wall
 //!   time, a seed; then shortcutting ([`shortcut`]);

@@ -1,6 +1,6 @@
 //! The hanging load below the boom tip: rope, hook and payload as parry shapes in the
 //! tip's frame, either exactly as the simulation builds them or inflated to the
-//! envelope of their swing plus a safety distance.
+//! envelope of their swing, a downward margin and a safety distance.
 //!
 //! # The swing envelope
 //! The load hangs from the tip as a pendulum: the rope (tip to hook, length `L`), the
@@ -8,9 +8,8 @@
 //! depth `D = scenario.hang_m()`), level and keeping its heading. With the rope and the
 //! sling within the swing angle `theta` of the vertical (`sin theta = margin / L`), a
 //! point at depth `h` moves sideways by at most `h sin theta` and *up* by at most
-//! `h (1 - cos theta)`; it never moves down. So the envelope inflates sideways in
-//! proportion to depth and upwards a little, never downwards: a payload hovering 0.25 m
-//! over the bed stays valid, however large the margin.
+//! `h (1 - cos theta)`; swinging never moves it down. So the swing inflates the load
+//! sideways in proportion to depth and upwards a little.
 //! - rope: the cone of half-angle `theta` from the tip down to depth `L`, dilated by
 //!   the rope radius (a parry round cone);
 //! - hook: the cylinder of radius `H sin theta` between depths `H cos theta` and `H`
@@ -19,8 +18,18 @@
 //!   across and up) swept by the displacement disc, a 16-gon circumscribing the circle
 //!   of radius `D sin theta`, from no rise up to `D (1 - cos theta)` (a convex prism).
 //!
+//! # The downward margin
+//! In execution the load hangs lower than the rigid model says (rope stretch, the long
+//! column pitching on its sling, the tracker's vertical error), so the lowest parts,
+//! hook and payload, are further swept straight down by `below_m`: the hook's cylinder
+//! (a capsule when there is no swing) reaches `below_m` deeper, the payload's prism has
+//! its floor `below_m` lower (with no swing and a positive margin the payload is that
+//! prism with no sway: the column's bounding box, lengthened downwards). The rope ends
+//! on the hook, whose extension covers what lies under it, and is not extended. The
+//! envelope then holds the load swung by up to `theta` and lowered by up to `below_m`.
+//!
 //! Every part is further dilated by the safety distance. The envelope contains the load
-//! at every such swing (the module's tests check it on sampled swings). The rope is
+//! at every such swing and drop (the module's tests check it on samples). The rope is
 //! assumed taut and the sling (which has no collider in the simulation) is ignored.
 
 use crane_core::Scenario;
@@ -101,6 +110,12 @@ pub enum LoadError {
         /// The rope length (m).
         rope_m: f64,
     },
+    /// The downward margin is negative or not finite.
+    #[error("downward margin {below_m} m is not a non-negative number")]
+    Below {
+        /// The downward margin (m).
+        below_m: f64,
+    },
     /// parry could not build the payload's convex envelope.
     #[error("the payload's swing envelope is degenerate")]
     Degenerate,
@@ -113,6 +128,9 @@ pub struct LoadModel {
     pub parts: Vec<LoadPart>,
     /// The swing angle the shapes include (rad; 0 for the exact load).
     pub swing_angle_rad: f64,
+    /// How far the hook and the payload are extended downwards (m; 0 for the exact
+    /// load).
+    pub below_m: f64,
     /// The dilation of every part beyond its swing envelope (m).
     pub safety_m: f64,
     /// Depth of the load's lowest point below the tip (m).
@@ -156,20 +174,23 @@ impl LoadModel {
         LoadModel {
             parts: vec![
                 rope_part(&d, 0.0, 0.0),
-                hook_part(&d, 0.0, 0.0),
+                hook_part(&d, 0.0, 0.0, 0.0),
                 payload_exact(&d, 0.0),
             ],
             swing_angle_rad: 0.0,
+            below_m: 0.0,
             safety_m: 0.0,
             bottom_depth_m: d.payload_depth_m + d.payload_radius_m,
         }
     }
 
     /// The envelope of the load swinging so that the hook moves sideways by up to
-    /// `swing_margin_m`, dilated by `safety_m` (both m).
+    /// `swing_margin_m`, its hook and payload extended downwards by `below_m`, dilated
+    /// by `safety_m` (all m). With no margins it is the exact load dilated by `safety_m`.
     pub fn envelope(
         scenario: &Scenario,
         swing_margin_m: f64,
+        below_m: f64,
         safety_m: f64,
     ) -> Result<LoadModel, LoadError> {
         let rope_m = scenario.rope.length_m;
@@ -179,26 +200,40 @@ impl LoadModel {
                 rope_m,
             });
         }
-        Self::build(scenario, (swing_margin_m / rope_m).asin(), safety_m)
+        if !(below_m >= 0.0 && below_m.is_finite()) {
+            return Err(LoadError::Below { below_m });
+        }
+        Self::build(
+            scenario,
+            (swing_margin_m / rope_m).asin(),
+            below_m,
+            safety_m,
+        )
     }
 
-    fn build(scenario: &Scenario, theta: f64, safety_m: f64) -> Result<LoadModel, LoadError> {
+    fn build(
+        scenario: &Scenario,
+        theta: f64,
+        below_m: f64,
+        safety_m: f64,
+    ) -> Result<LoadModel, LoadError> {
         let d = Dims::of(scenario);
-        let payload = if theta == 0.0 {
+        let payload = if theta == 0.0 && below_m == 0.0 {
             payload_exact(&d, safety_m)
         } else {
-            payload_swung(&d, theta, safety_m)?
+            payload_swung(&d, theta, below_m, safety_m)?
         };
         let parts = vec![
             rope_part(&d, theta, safety_m),
-            hook_part(&d, theta, safety_m),
+            hook_part(&d, theta, below_m, safety_m),
             payload,
         ];
         Ok(LoadModel {
             parts,
             swing_angle_rad: theta,
+            below_m,
             safety_m,
-            bottom_depth_m: d.payload_depth_m + d.payload_radius_m + safety_m,
+            bottom_depth_m: d.payload_depth_m + d.payload_radius_m + below_m + safety_m,
         })
     }
 }
@@ -222,16 +257,24 @@ fn rope_part(d: &Dims, theta: f64, safety: f64) -> LoadPart {
     LoadPart::new("rope", shape, DVec3::new(0.0, 0.0, -0.5 * l), z_axis_fix())
 }
 
-fn hook_part(d: &Dims, theta: f64, safety: f64) -> LoadPart {
+fn hook_part(d: &Dims, theta: f64, below: f64, safety: f64) -> LoadPart {
     let h = d.hook_depth_m;
     let radius = (d.hook_radius_m + safety) as f32;
     if theta == 0.0 {
-        let shape = SharedShape::ball(radius);
-        return LoadPart::new("hook", shape, DVec3::new(0.0, 0.0, -h), Quat::IDENTITY);
+        if below == 0.0 {
+            let shape = SharedShape::ball(radius);
+            return LoadPart::new("hook", shape, DVec3::new(0.0, 0.0, -h), Quat::IDENTITY);
+        }
+        // The ball swept straight down.
+        let a = Vec3::new(0.0, 0.0, -h as f32);
+        let b = Vec3::new(0.0, 0.0, -(h + below) as f32);
+        let shape = SharedShape::capsule(a, b, radius);
+        return LoadPart::new("hook", shape, DVec3::ZERO, Quat::IDENTITY);
     }
     let (s, c) = theta.sin_cos();
-    let shape = SharedShape::round_cylinder((0.5 * h * (1.0 - c)) as f32, (h * s) as f32, radius);
-    let centre = DVec3::new(0.0, 0.0, -0.5 * h * (1.0 + c));
+    let (top, bottom) = (h * c, h + below);
+    let shape = SharedShape::round_cylinder((0.5 * (bottom - top)) as f32, (h * s) as f32, radius);
+    let centre = DVec3::new(0.0, 0.0, -0.5 * (top + bottom));
     LoadPart::new("hook", shape, centre, z_axis_fix())
 }
 
@@ -249,10 +292,10 @@ fn payload_exact(d: &Dims, safety: f64) -> LoadPart {
     LoadPart::new("payload", shape, centre, rot)
 }
 
-/// The payload's swing prism, dilated by `safety`.
-fn payload_swung(d: &Dims, theta: f64, safety: f64) -> Result<LoadPart, LoadError> {
+/// The payload's swing prism, its floor lowered by `below`, dilated by `safety`.
+fn payload_swung(d: &Dims, theta: f64, below: f64, safety: f64) -> Result<LoadPart, LoadError> {
     let centre = DVec3::new(0.0, 0.0, -d.payload_depth_m);
-    let points = payload_prism_points(d, theta);
+    let points = payload_prism_points(d, theta, below);
     let shape = if safety > 0.0 {
         SharedShape::round_convex_hull(&points, safety as f32)
     } else {
@@ -262,21 +305,24 @@ fn payload_swung(d: &Dims, theta: f64, safety: f64) -> Result<LoadPart, LoadErro
     Ok(LoadPart::new("payload", shape, centre, Quat::IDENTITY))
 }
 
-/// Vertices of the payload's swing prism, relative to the payload centre (world axes).
-fn payload_prism_points(d: &Dims, theta: f64) -> Vec<Vec3> {
+/// Vertices of the payload's swing prism, relative to the payload centre (world axes):
+/// the column's bounding box swept by the displacement disc (a single point with no
+/// swing), from `below` under the column up to the swing's rise over it.
+fn payload_prism_points(d: &Dims, theta: f64, below: f64) -> Vec<Vec3> {
     let dd = d.payload_depth_m;
     let sway = dd * theta.sin() / (std::f64::consts::PI / DISC_SIDES as f64).cos();
     let rise = dd * (1.0 - theta.cos());
+    let sides = if theta > 0.0 { DISC_SIDES } else { 1 };
     let (sy, cy) = d.yaw_rad.sin_cos();
     let (hl, r) = (d.payload_half_length_m, d.payload_radius_m);
-    let mut points = Vec::with_capacity(4 * DISC_SIDES * 2);
+    let mut points = Vec::with_capacity(4 * sides * 2);
     for (u, v) in [(hl, r), (hl, -r), (-hl, r), (-hl, -r)] {
         let corner = (u * cy - v * sy, u * sy + v * cy);
-        for j in 0..DISC_SIDES {
+        for j in 0..sides {
             let a = std::f64::consts::TAU * j as f64 / DISC_SIDES as f64;
             let x = corner.0 + sway * a.cos();
             let y = corner.1 + sway * a.sin();
-            for z in [-r, r + rise] {
+            for z in [-r - below, r + rise] {
                 points.push(Vec3::new(x as f32, y as f32, z as f32));
             }
         }
@@ -362,29 +408,54 @@ mod tests {
         d <= border + tol
     }
 
-    #[test]
-    fn the_envelope_holds_every_swing_up_to_the_margin() {
-        let s = scenario();
-        let margin = s.rope.length_m * s.limits.theta_thr_rad().sin();
-        let env = LoadModel::envelope(&s, margin, 0.0).expect("envelope");
+    /// Whether every sampled swing up to the envelope's angle, lowered by 0, half and
+    /// all of its downward margin, is inside the envelope.
+    fn holds_every_swing_and_drop(s: &Scenario, env: &LoadModel) {
         let theta_max = env.swing_angle_rad;
         for ti in 0..=4 {
             let theta = theta_max * f64::from(ti) / 4.0;
             for pi in 0..12 {
                 let phi = std::f64::consts::TAU * f64::from(pi) / 12.0 + 0.1;
-                for p in swung_points(&s, theta, phi) {
-                    let inside = env.parts.iter().any(|part| contains(part, p, 1e-4));
-                    assert!(inside, "theta {theta} phi {phi}: {p} outside the envelope");
+                for p in swung_points(s, theta, phi) {
+                    for drop in [0.0, 0.5, 1.0] {
+                        let q = p - Vec3::Z * (drop * env.below_m) as f32;
+                        let inside = env.parts.iter().any(|part| contains(part, q, 1e-4));
+                        assert!(
+                            inside,
+                            "theta {theta} phi {phi} drop {drop}: {q} outside the envelope"
+                        );
+                    }
                 }
             }
         }
     }
 
     #[test]
+    fn the_envelope_holds_every_swing_up_to_the_margin() {
+        let s = scenario();
+        let margin = s.rope.length_m * s.limits.theta_thr_rad().sin();
+        let env = LoadModel::envelope(&s, margin, 0.0, 0.0).expect("envelope");
+        holds_every_swing_and_drop(&s, &env);
+    }
+
+    #[test]
+    fn the_envelope_holds_every_swing_and_drop_within_the_margins() {
+        let s = scenario();
+        let margin = s.rope.length_m * s.limits.theta_thr_rad().sin();
+        for below in [0.3, 0.8] {
+            let env = LoadModel::envelope(&s, margin, below, 0.0).expect("envelope");
+            holds_every_swing_and_drop(&s, &env);
+        }
+        // No swing, only the drop: the hook's capsule and the payload's box.
+        let env = LoadModel::envelope(&s, 0.0, 0.3, 0.0).expect("envelope");
+        holds_every_swing_and_drop(&s, &env);
+    }
+
+    #[test]
     fn a_larger_swing_leaves_the_envelope() {
         let s = scenario();
         let margin = 0.5;
-        let env = LoadModel::envelope(&s, margin, 0.0).expect("envelope");
+        let env = LoadModel::envelope(&s, margin, 0.3, 0.0).expect("envelope");
         // Swung to twice the angle, the payload's far end is outside.
         let points = swung_points(&s, 2.0 * env.swing_angle_rad, 0.3);
         let outside = points
@@ -393,25 +464,41 @@ mod tests {
         assert!(outside);
     }
 
-    #[test]
-    fn the_envelope_never_reaches_below_the_hanging_load() {
-        let s = scenario();
-        let exact = LoadModel::exact(&s);
-        let env = LoadModel::envelope(&s, 1.0, 0.0).expect("envelope");
-        let low = |m: &LoadModel| {
-            m.parts
-                .iter()
-                .map(|p| p.local_aabb.mins.z)
-                .fold(f32::INFINITY, f32::min)
-        };
-        assert!((low(&exact) - low(&env)).abs() < 1e-4);
-        assert!((f64::from(-low(&exact)) - exact.bottom_depth_m).abs() < 1e-5);
+    fn low(m: &LoadModel) -> f32 {
+        m.parts
+            .iter()
+            .map(|p| p.local_aabb.mins.z)
+            .fold(f32::INFINITY, f32::min)
     }
 
     #[test]
-    fn a_margin_as_long_as_the_rope_is_refused() {
+    fn the_envelope_reaches_below_the_hanging_load_by_the_downward_margin_only() {
         let s = scenario();
-        assert!(LoadModel::envelope(&s, s.rope.length_m, 0.0).is_err());
-        assert!(LoadModel::envelope(&s, -0.1, 0.0).is_err());
+        let exact = LoadModel::exact(&s);
+        assert!((f64::from(-low(&exact)) - exact.bottom_depth_m).abs() < 1e-5);
+        for below in [0.0, 0.3] {
+            for margin in [0.0, 1.0] {
+                let env = LoadModel::envelope(&s, margin, below, 0.0).expect("envelope");
+                let drop = f64::from(low(&exact) - low(&env));
+                assert!((drop - below).abs() < 1e-4, "{margin} {below}: {drop}");
+                assert!((f64::from(-low(&env)) - env.bottom_depth_m).abs() < 1e-4);
+            }
+        }
+        // The hook reaches down by the margin too.
+        let env = LoadModel::envelope(&s, 1.0, 0.3, 0.0).expect("envelope");
+        let hook = |m: &LoadModel| m.parts[1].local_aabb.mins.z;
+        assert!((f64::from(hook(&exact) - hook(&env)) - 0.3).abs() < 1e-4);
+        // Lowered by more than the margin, the payload's bottom is outside.
+        let q = Vec3::new(0.0, 0.0, low(&exact) - 0.31);
+        assert!(!env.parts.iter().any(|part| contains(part, q, 0.0)));
+    }
+
+    #[test]
+    fn bad_margins_are_refused() {
+        let s = scenario();
+        assert!(LoadModel::envelope(&s, s.rope.length_m, 0.0, 0.0).is_err());
+        assert!(LoadModel::envelope(&s, -0.1, 0.0, 0.0).is_err());
+        assert!(LoadModel::envelope(&s, 0.5, -0.1, 0.0).is_err());
+        assert!(LoadModel::envelope(&s, 0.5, f64::NAN, 0.0).is_err());
     }
 }

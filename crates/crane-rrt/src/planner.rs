@@ -14,6 +14,13 @@
 //! - Informed sampling (Gammell et al. 2014), after the first solution: samples come
 //!   from the prolate spheroid that holds every state that could shorten the path.
 //! - Then the best path is shortcut ([`crate::shortcut`]).
+//!
+//! The search runs from the lifted start to the pre-goal over the goal
+//! ([`crate::problem`]), the states where the envelope with its downward margin is
+//! clear; the goal of the search (in the steps above and in the code) is that pre-goal.
+//! The returned path is the lift, the
+//! shortcut search path and the final vertical descent to the goal; costs include the
+//! lift and the descent.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -101,6 +108,7 @@ impl RrtStar {
                 let checker = ValidityChecker::new(
                     scenario,
                     margin,
+                    self.config.below_m,
                     self.config.safety_m,
                     self.config.reach_tolerance_m,
                 )?;
@@ -114,8 +122,9 @@ impl RrtStar {
     }
 
     /// Plans a path for `task` within `budget`: validates the start and the goal
-    /// (invalid ones are reported, not searched), runs RRT* until the budget's
-    /// iterations or time run out, then shortcuts the best path.
+    /// (invalid ones are reported, not searched), runs RRT* from the lifted start to
+    /// the pre-goal until the budget's iterations or time run out, then shortcuts the
+    /// best path and appends the final descent to the goal.
     ///
     /// With the same config, task and an iteration budget that ends the search before
     /// the time budget does, the result is the same, bit for bit.
@@ -231,18 +240,18 @@ impl<'a> Search<'a> {
         t0: Instant,
         budget: &Budget,
     ) -> Search<'a> {
-        let tree = Tree::new(pd.start, cfg.lift_m);
+        let tree = Tree::new(pd.start, pd.lift_m);
         Search {
             cfg,
             si: SpaceInformation::new(checker),
             pd,
             tree,
             rng,
-            informed: InformedSet::new(pd.start, pd.goal),
+            informed: InformedSet::new(pd.start, pd.pre_goal),
             termination: Termination::new(t0, budget),
             t0,
             goal: None,
-            closest: (0, pd.start.distance(pd.goal)),
+            closest: (0, pd.start.distance(pd.pre_goal)),
             k_rrt: std::f64::consts::E * (1.0 + 1.0 / DIM),
             nbrs: Vec::new(),
             verdict: Vec::new(),
@@ -267,7 +276,7 @@ impl<'a> Search<'a> {
             return;
         };
         let x_new = TipSpace::steer(self.tree.pos[near as usize], sample, self.cfg.range_m);
-        let at_goal = x_new.distance(self.pd.goal) < SAME_M;
+        let at_goal = x_new.distance(self.pd.pre_goal) < SAME_M;
         if at_goal && self.goal.is_some() {
             self.improve_goal();
             return;
@@ -289,11 +298,11 @@ impl<'a> Search<'a> {
         self.try_connect_goal(id);
     }
 
-    /// The goal with probability `goal_bias`, else a uniform state of the reach, or of
-    /// the informed set once a path is known.
+    /// The search's goal (the pre-goal) with probability `goal_bias`, else a uniform
+    /// state of the reach, or of the informed set once a path is known.
     fn sample(&mut self) -> DVec3 {
         if self.rng.random::<f64>() < self.cfg.goal_bias {
-            return self.pd.goal;
+            return self.pd.pre_goal;
         }
         let space = self.si.space();
         let informed = match self.goal {
@@ -305,7 +314,7 @@ impl<'a> Search<'a> {
         };
         informed
             .or_else(|| space.sample_uniform(&mut self.rng))
-            .unwrap_or(self.pd.goal)
+            .unwrap_or(self.pd.pre_goal)
     }
 
     /// The `k = ceil(k_rrt ln n)` nearest nodes of `x`, `near` always among them.
@@ -373,10 +382,10 @@ impl<'a> Search<'a> {
             return;
         }
         let x = self.tree.pos[id as usize];
-        let d = x.distance(self.pd.goal);
-        if d <= self.cfg.range_m && self.si.motion_valid(x, self.pd.goal) {
+        let d = x.distance(self.pd.pre_goal);
+        if d <= self.cfg.range_m && self.si.motion_valid(x, self.pd.pre_goal) {
             let cost = self.tree.cost[id as usize] + d;
-            self.goal = Some(self.tree.add(self.pd.goal, id, cost));
+            self.goal = Some(self.tree.add(self.pd.pre_goal, id, cost));
         }
     }
 
@@ -386,7 +395,7 @@ impl<'a> Search<'a> {
         let Some(g) = self.goal else {
             return;
         };
-        let goal = self.pd.goal;
+        let goal = self.pd.pre_goal;
         let n = self.tree.len() as f64;
         let k = ((self.k_rrt * n.ln()).ceil() as usize).max(1) + 1;
         self.tree.kd.k_nearest(goal, k, &mut self.nbrs);
@@ -409,7 +418,7 @@ impl<'a> Search<'a> {
     }
 
     fn note_closest(&mut self, id: u32) {
-        let d = self.tree.pos[id as usize].distance(self.pd.goal);
+        let d = self.tree.pos[id as usize].distance(self.pd.pre_goal);
         if d < self.closest.1 {
             self.closest = (id, d);
         }
@@ -420,7 +429,7 @@ impl<'a> Search<'a> {
         let Some(g) = self.goal else {
             return;
         };
-        let cost = self.tree.cost[g as usize];
+        let cost = self.tree.cost[g as usize] + self.pd.descent_m;
         let improved = self
             .stats
             .cost_history
@@ -441,12 +450,15 @@ impl<'a> Search<'a> {
         });
     }
 
-    /// The outcome and the path: shortcut, with the lift in front, measured.
+    /// The outcome and the path: shortcut, with the lift in front and (for an exact
+    /// solution) the descent behind, measured.
     fn finish(mut self) -> RrtSolution {
         self.stats.search_s = self.t0.elapsed().as_secs_f64() - self.stats.setup_s;
         let post = Instant::now();
         let (outcome, mut path) = self.best_path();
-        self.stats.tree_cost_m = self.goal.map(|g| self.tree.cost[g as usize]);
+        self.stats.tree_cost_m = self
+            .goal
+            .map(|g| self.tree.cost[g as usize] + self.pd.descent_m);
         let si = &mut self.si;
         shortcut(
             &mut path,
@@ -454,9 +466,12 @@ impl<'a> Search<'a> {
             &mut self.rng,
             |a, b| si.motion_valid(a, b),
         );
-        let mut waypoints = Vec::with_capacity(path.len() + 1);
+        let mut waypoints = Vec::with_capacity(path.len() + 2);
         waypoints.push(self.pd.rest);
         waypoints.extend(path);
+        if outcome == RrtOutcome::Exact && self.pd.descent_m > 0.0 {
+            waypoints.push(self.pd.goal);
+        }
         let length_m = polyline_length(&waypoints);
         let min_clearance_m = Some(self.path_clearance(&waypoints));
         self.stats.tree_nodes = self.tree.len();
@@ -488,8 +503,8 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// The exact load's smallest clearance after the lift, sampled every
-    /// `clearance_step_m` along the path (m).
+    /// The exact load's smallest clearance after the lift (the descent included),
+    /// sampled every `clearance_step_m` along the path (m).
     fn path_clearance(&self, waypoints: &[DVec3]) -> f64 {
         let checker = self.si.checker;
         let step = self.cfg.clearance_step_m;

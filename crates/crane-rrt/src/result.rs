@@ -10,9 +10,9 @@ pub enum RrtOutcome {
     /// A path from the start to the goal was found.
     Exact,
     /// The budget ran out before the goal was reached; the path leads to the tree's
-    /// node closest to the goal.
+    /// node closest to the pre-goal (where the final descent would begin).
     Approximate {
-        /// Distance from the path's end to the goal (m).
+        /// Distance from the path's end to the pre-goal (m).
         distance_m: f64,
     },
     /// The budget ran out with no node nearer the goal than the start.
@@ -31,7 +31,7 @@ pub struct CostSample {
     pub time_s: f64,
     /// Iteration at which it was found.
     pub iteration: u64,
-    /// Length of the tree's best path, lift included (m).
+    /// Length of the tree's best path, lift and final descent included (m).
     pub cost_m: f64,
 }
 
@@ -52,7 +52,8 @@ pub struct RrtStats {
     pub first_solution_s: Option<f64>,
     /// Iteration of the first path to the goal.
     pub first_solution_iteration: Option<u64>,
-    /// Length of the tree's best path when the search ended, before shortcutting (m).
+    /// Length of the tree's best path when the search ended, before shortcutting, lift
+    /// and final descent included (m).
     pub tree_cost_m: Option<f64>,
     /// Every improvement of the tree's best path, in order.
     pub cost_history: Vec<CostSample>,
@@ -71,14 +72,17 @@ pub struct RrtStats {
 pub struct RrtSolution {
     /// How the search ended.
     pub outcome: RrtOutcome,
-    /// Boom-tip waypoints from the resting start (m): for [`RrtOutcome::Exact`] they end
-    /// at the goal; empty for invalid problems.
+    /// Boom-tip waypoints from the resting start (m): the tip over the resting payload,
+    /// the tip after the vertical lift, the search path's waypoints and, for
+    /// [`RrtOutcome::Exact`], the pre-goal and the goal, the last segment being the
+    /// final vertical descent (none where the goal needs no descent); empty for invalid
+    /// problems.
     pub waypoints: Vec<DVec3>,
     /// Length of the waypoint polyline (m).
     pub length_m: f64,
     /// Smallest distance from the exact (unswung) load to any scene item along the
-    /// path, the start surface excepted on the lift, sampled every `clearance_step_m`
-    /// (m); `None` without a path.
+    /// path after the lift (the final descent included), sampled every
+    /// `clearance_step_m` (m); `None` without a path.
     pub min_clearance_m: Option<f64>,
     /// Counters and timings.
     pub stats: RrtStats,

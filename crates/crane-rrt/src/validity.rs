@@ -44,8 +44,15 @@ pub enum SetupError {
 pub struct ValidityChecker {
     /// The scene with its BVH.
     pub scene: SceneIndex,
-    /// The swing envelope dilated by the safety distance: what states and motions avoid.
+    /// The swing envelope extended downwards by the downward margin and dilated by the
+    /// safety distance: what states and motions avoid.
     pub envelope: LoadModel,
+    /// The swing envelope dilated by the safety distance, without the downward margin:
+    /// what the goal state avoids (the payload hovers over its support there).
+    pub swing: LoadModel,
+    /// The exact load dilated by the safety distance: what the final descent to the
+    /// goal avoids.
+    pub guarded: LoadModel,
     /// The load as the simulation builds it: for the lift off the start surface and for
     /// clearance.
     pub exact: LoadModel,
@@ -65,21 +72,27 @@ fn cast_options() -> ShapeCastOptions {
 }
 
 impl ValidityChecker {
-    /// Builds the checker for `scenario` with a swing margin and a safety distance (m).
+    /// Builds the checker for `scenario` with a swing margin, a downward margin and a
+    /// safety distance (m).
     pub fn new(
         scenario: &Scenario,
         swing_margin_m: f64,
+        below_m: f64,
         safety_m: f64,
         reach_tolerance_m: f64,
     ) -> Result<ValidityChecker, SetupError> {
         let scene = SceneIndex::new(&scenario.scene);
-        let envelope = LoadModel::envelope(scenario, swing_margin_m, safety_m)?;
+        let envelope = LoadModel::envelope(scenario, swing_margin_m, below_m, safety_m)?;
+        let swing = LoadModel::envelope(scenario, swing_margin_m, 0.0, safety_m)?;
+        let guarded = LoadModel::envelope(scenario, 0.0, 0.0, safety_m)?;
         let exact = LoadModel::exact(scenario);
         let floor = ground_height(&scene) + envelope.bottom_depth_m;
         let space = TipSpace::new(&scenario.crane, floor);
         let checker = ValidityChecker {
             scene,
             envelope,
+            swing,
+            guarded,
             exact,
             space,
             reach_tolerance_m,
@@ -94,7 +107,7 @@ impl ValidityChecker {
     /// as triangle meshes), so that an unsupported pair is an error now rather than a
     /// wrong answer later.
     fn probe_support(&self) -> Result<(), SetupError> {
-        for model in [&self.envelope, &self.exact] {
+        for model in [&self.envelope, &self.swing, &self.guarded, &self.exact] {
             for part in &model.parts {
                 for o in &self.scene.obstacles {
                     let item = o.shape.as_ref();
@@ -191,7 +204,8 @@ impl ValidityChecker {
         hit
     }
 
-    /// Whether the tip at `tip` is a valid state: within the reach, the envelope clear.
+    /// Whether the tip at `tip` is a valid state: within the reach, the envelope (swing
+    /// and downward margins) clear.
     pub fn state_valid(&self, tip: DVec3) -> bool {
         self.space.reach.contains(tip) && self.collision_at(&self.envelope, tip, None).is_none()
     }
@@ -295,7 +309,7 @@ mod tests {
     fn checker() -> ValidityChecker {
         let s = Scenario::by_name("loading_fence").expect("scenario");
         let margin = s.rope.length_m * s.limits.theta_thr_rad().sin();
-        ValidityChecker::new(&s, margin, 0.02, 1e-3).expect("checker")
+        ValidityChecker::new(&s, margin, 0.3, 0.02, 1e-3).expect("checker")
     }
 
     /// The swept test finds every contact that states sampled every 5 mm along the edge

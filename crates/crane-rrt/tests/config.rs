@@ -27,8 +27,10 @@ fn no_table_gives_the_defaults() {
 
 #[test]
 fn a_table_overrides_fields() {
-    let s = with_table("range_m = 2.5\ngoal_bias = 0.1\nswing_margin_m = 0.4\nseed = 9");
+    let s =
+        with_table("range_m = 2.5\ngoal_bias = 0.1\nswing_margin_m = 0.4\nseed = 9\nbelow_m = 0.5");
     let cfg = RrtConfig::from_scenario(&s).expect("config");
+    assert_eq!(cfg.below_m, 0.5);
     assert_eq!(cfg.range_m, 2.5);
     assert_eq!(cfg.goal_bias, 0.1);
     assert_eq!(cfg.swing_margin_m, Some(0.4));
@@ -60,8 +62,11 @@ fn bad_values_are_named() {
         ("goal_bias = 1.0", "goal_bias"),
         ("swing_margin_m = -0.5", "swing_margin_m"),
         ("swing_margin_m = 3.0", "swing_margin_m"),
-        ("safety_m = 0.2", "lift_m"),
         ("lift_m = -1.0", "lift_m"),
+        ("lift_m = 0.3", "lift_m"),
+        ("safety_m = 0.2\nlift_m = 0.45", "lift_m"),
+        ("below_m = -0.1", "below_m"),
+        ("below_m = inf", "below_m"),
         ("reach_tolerance_m = 0.0", "reach_tolerance_m"),
         ("clearance_step_m = nan", "clearance_step_m"),
     ];
@@ -72,6 +77,23 @@ fn bad_values_are_named() {
             other => panic!("{text}: expected an invalid {field}, got {other:?}"),
         }
     }
+}
+
+#[test]
+fn the_defaults_keep_a_vertical_margin_and_derive_the_lift() {
+    let cfg = RrtConfig::default();
+    assert_eq!(cfg.below_m, 0.3);
+    assert_eq!(cfg.lift_m, None);
+    let s = with_table("lift_m = 0.35");
+    assert_eq!(
+        RrtConfig::from_scenario(&s).expect("config").lift_m,
+        Some(0.35)
+    );
+    let s = with_table("below_m = 0.0\nlift_m = 0.1");
+    assert!(
+        RrtConfig::from_scenario(&s).is_ok(),
+        "no margin, the old lift"
+    );
 }
 
 #[test]

@@ -2,10 +2,18 @@
 //! single long wall. The wall is a prism along x spanning the whole reach, so the
 //! shortest path between a start and a goal at the same x stays in that plane (the
 //! projection of any path onto it is valid and no longer), where the tip must pass
-//! over the wall's box grown by the load: a rectangle raised by the hang, with corners
-//! rounded by the load's radius plus the safety distance. The shortest path is then
-//! the lift plus the upper convex hull of the start, the goal and the two rounded top
-//! corners, computed here from 20 000 points per corner arc.
+//! over the wall's box grown by the load (no swing margin here, the default downward
+//! margin). With the downward margin the payload's envelope is its bounding box
+//! lengthened downwards by the margin and rounded by the safety distance, so in that
+//! plane the grown wall is a rectangle widened by the load's radius, raised by the
+//! depth of the envelope's bottom, with corners rounded by the safety distance (without
+//! the margin: the payload's round section, corners rounded by the load's radius plus
+//! the safety distance). The planner's path is the lift to the lifted start, a path to
+//! the pre-goal over the goal, and the final descent; the shortest one is the lift,
+//! the upper convex hull of the lifted start, the pre-goal and the two rounded top
+//! corners (computed here from 20 000 points per corner arc), and the descent. The
+//! margin is kept (not set to 0) so that the test also checks that the planner finds
+//! the optimum of the problem it actually solves, with the lift and descent it derives.
 
 #![allow(clippy::print_stdout)]
 
@@ -16,7 +24,7 @@ use std::time::Duration;
 
 use crane_core::geometry::ground_item;
 use crane_core::{Budget, DVec3, Scenario, SceneItem, SceneKind, StartSurface, StaticScene, Task};
-use crane_rrt::{RrtConfig, RrtOutcome, RrtSolution, RrtStar};
+use crane_rrt::{ProblemDefinition, RrtConfig, RrtOutcome, RrtSolution, RrtStar};
 use glamx::{Pose3, Vec3};
 use parry3d::shape::SharedShape;
 
@@ -72,24 +80,47 @@ fn cross(o: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
     (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
 }
 
-/// The shortest path length from the resting start to the goal (m).
-fn optimum(s: &Scenario, lift_m: f64) -> (f64, Vec<DVec3>) {
-    let rho = R + SAFETY;
-    let top = WALL_H + s.hang_m();
-    let start = s.tip_for(s.payload.start) + DVec3::Z * lift_m;
-    let goal = s.tip_for(target());
+fn task(s: &Arc<Scenario>) -> Task {
+    Task {
+        scenario: Arc::clone(s),
+        target: target(),
+        seed: 0,
+    }
+}
+
+/// The planner's problem for the wall scene: the lifted start and the pre-goal.
+fn problem(s: &Arc<Scenario>) -> ProblemDefinition {
+    let cfg = config(0);
+    let mut planner = RrtStar::new(cfg.clone()).expect("planner");
+    let checker = planner.checker_for(s).expect("checker");
+    ProblemDefinition::new(&task(s), checker, cfg.lift_m).expect("valid problem")
+}
+
+/// The shortest path length from the resting start to the goal (m), and the chain from
+/// the lifted start to the pre-goal.
+fn optimum(s: &Arc<Scenario>) -> (f64, Vec<DVec3>) {
+    let below = config(0).below_m;
+    // Centres and radius of the grown wall's rounded top corners.
+    let (half, top, rho) = if below > 0.0 {
+        (WALL_T + R, WALL_H + s.hang_m() + R + below, SAFETY)
+    } else {
+        (WALL_T, WALL_H + s.hang_m(), R + SAFETY)
+    };
+    let pd = problem(s);
+    assert!(pd.descent_m > 0.0, "the goal hovers within the margin");
+    let (start, pre_goal) = (pd.start, pd.pre_goal);
     let mut pts = vec![(start.y, start.z)];
     let n = 20_000;
     for (cy, from, to) in [
-        (-WALL_T, std::f64::consts::PI, std::f64::consts::FRAC_PI_2),
-        (WALL_T, std::f64::consts::FRAC_PI_2, 0.0),
+        (-half, std::f64::consts::PI, std::f64::consts::FRAC_PI_2),
+        (half, std::f64::consts::FRAC_PI_2, 0.0),
     ] {
         for k in 0..=n {
             let a = from + (to - from) * f64::from(k) / f64::from(n);
             pts.push((cy + rho * a.cos(), top + rho * a.sin()));
         }
     }
-    pts.push((goal.y, goal.z));
+    pts.push((pre_goal.y, pre_goal.z));
     let mut hull: Vec<(f64, f64)> = Vec::new();
     for p in pts {
         while hull.len() >= 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) >= 0.0 {
@@ -98,16 +129,11 @@ fn optimum(s: &Scenario, lift_m: f64) -> (f64, Vec<DVec3>) {
         hull.push(p);
     }
     let chain: Vec<DVec3> = hull.iter().map(|&(y, z)| DVec3::new(X0, y, z)).collect();
-    (lift_m + common::length(&chain), chain)
+    (pd.lift_m + common::length(&chain) + pd.descent_m, chain)
 }
 
 fn solve(planner: &mut RrtStar, s: &Arc<Scenario>, budget: &Budget) -> RrtSolution {
-    let task = Task {
-        scenario: Arc::clone(s),
-        target: target(),
-        seed: 0,
-    };
-    let sol = planner.solve(&task, budget).expect("solve");
+    let sol = planner.solve(&task(s), budget).expect("solve");
     assert_eq!(sol.outcome, RrtOutcome::Exact);
     sol
 }
@@ -115,8 +141,16 @@ fn solve(planner: &mut RrtStar, s: &Arc<Scenario>, budget: &Budget) -> RrtSoluti
 #[test]
 fn the_optimum_is_inside_the_reach_and_blocked_straight() {
     let s = wall_scenario();
-    let (best, chain) = optimum(&s, RrtConfig::default().lift_m);
+    let (best, chain) = optimum(&s);
     assert!(chain.len() > 4, "the path wraps both corners");
+    // The lift and the descent clear the margin: the envelope's bottom is over the
+    // ground at both ends of the chain.
+    let pd = problem(&s);
+    let below = config(0).below_m;
+    let bottom = s.hang_m() + R + below + SAFETY;
+    assert!(pd.lift_m > below + SAFETY, "lift {}", pd.lift_m);
+    assert!(pd.start.z - bottom > 0.0 && pd.pre_goal.z - bottom > 0.0);
+    assert!(pd.start.z - bottom < 0.011 && pd.pre_goal.z - bottom < 0.011);
     for w in chain.windows(2) {
         for k in 0..=100 {
             assert!(s.crane.reachable(w[0].lerp(w[1], f64::from(k) / 100.0)));
@@ -129,7 +163,7 @@ fn the_optimum_is_inside_the_reach_and_blocked_straight() {
 #[test]
 fn the_default_budget_comes_within_two_percent_of_the_optimum() {
     let s = wall_scenario();
-    let (best, _) = optimum(&s, RrtConfig::default().lift_m);
+    let (best, _) = optimum(&s);
     let checker = common::Checker::new(Arc::clone(&s));
     for seed in 0..3 {
         let mut planner = RrtStar::new(config(seed)).expect("planner");
@@ -149,14 +183,16 @@ fn the_default_budget_comes_within_two_percent_of_the_optimum() {
             "seed {seed}: {} m beats the optimum {best} m",
             sol.length_m
         );
-        checker.check_path(&sol.waypoints, 0.0).expect("clear");
+        checker
+            .check_path(&sol.waypoints, 0.0, config(seed).below_m)
+            .expect("clear");
     }
 }
 
 #[test]
 fn more_budget_gives_shorter_paths() {
     let s = wall_scenario();
-    let (best, _) = optimum(&s, RrtConfig::default().lift_m);
+    let (best, _) = optimum(&s);
     let budgets = [200u64, 2_000, 20_000];
     let seeds = 0..5u64;
     let mut tree = Vec::new();

@@ -111,9 +111,12 @@ impl Checker {
     }
 
     /// Checks a path from the resting start: the first segment is the vertical lift
-    /// (start surface allowed, no swing), the rest must be clear with the load hanging
-    /// straight and swung by `theta` in every direction; every point within the reach.
-    pub fn check_path(&self, waypoints: &[DVec3], theta: f64) -> Result<(), String> {
+    /// (start surface allowed, no swing); a last segment that goes straight down is the
+    /// final descent onto the goal (hanging straight, everything counts); the rest must
+    /// be clear with the load hanging straight and swung by `theta` in every direction,
+    /// and so must the load lowered by `below_m` (the downward margin); every point
+    /// within the reach.
+    pub fn check_path(&self, waypoints: &[DVec3], theta: f64, below_m: f64) -> Result<(), String> {
         let s = &self.scenario;
         if waypoints.len() < 2 {
             return Err("fewer than two waypoints".into());
@@ -122,6 +125,9 @@ impl Checker {
         if lift.x.abs() > 1e-9 || lift.y.abs() > 1e-9 || lift.z <= 0.0 {
             return Err(format!("the first segment {lift} is not a vertical lift"));
         }
+        let segments = waypoints.len() - 1;
+        let last = waypoints[segments] - waypoints[segments - 1];
+        let descent = segments >= 2 && last.x.abs() < 1e-9 && last.y.abs() < 1e-9 && last.z < 0.0;
         for (k, w) in waypoints.windows(2).enumerate() {
             let n = (w[0].distance(w[1]) / STEP_M).ceil().max(1.0) as usize;
             for i in 0..=n {
@@ -135,8 +141,18 @@ impl Checker {
                     }
                     continue;
                 }
+                if descent && k + 1 == segments {
+                    if let Some(hit) = self.hit(p, 0.0, 0.0, None) {
+                        return Err(format!("descent: the load at tip {p} hits `{hit}`"));
+                    }
+                    continue;
+                }
                 self.check_point(p, theta)
                     .map_err(|e| format!("segment {k}: {e}"))?;
+                if below_m > 0.0 {
+                    self.check_point(p - DVec3::Z * below_m, theta)
+                        .map_err(|e| format!("segment {k}, lowered by {below_m} m: {e}"))?;
+                }
             }
         }
         Ok(())
@@ -167,8 +183,15 @@ impl Checker {
     }
 }
 
-/// The operator's path: lift, straight up to `height_m`, across, down to the goal.
-pub fn operator_path(s: &Scenario, target: DVec3, lift_m: f64, height_m: f64) -> Vec<DVec3> {
+/// The operator's path: lift by `lift_m`, straight up to `height_m`, across, down to
+/// `descent_m` over the goal, the final descent to the goal.
+pub fn operator_path(
+    s: &Scenario,
+    target: DVec3,
+    lift_m: f64,
+    height_m: f64,
+    descent_m: f64,
+) -> Vec<DVec3> {
     let rest = s.tip_for(s.payload.start);
     let goal = s.tip_for(target);
     vec![
@@ -176,6 +199,7 @@ pub fn operator_path(s: &Scenario, target: DVec3, lift_m: f64, height_m: f64) ->
         rest + DVec3::Z * lift_m,
         DVec3::new(rest.x, rest.y, height_m),
         DVec3::new(goal.x, goal.y, height_m),
+        goal + DVec3::Z * descent_m,
         goal,
     ]
 }
