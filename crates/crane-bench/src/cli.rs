@@ -397,16 +397,23 @@ fn print_table(summaries: &[Summary]) {
         "scenario", "planner", "success", "95% CI", "time_s", "swing_deg", "plan_ms", "act_us"
     );
     for s in summaries {
+        let or_dash = |x: f64, d: usize| {
+            if x.is_finite() {
+                format!("{x:.d$}")
+            } else {
+                "-".into()
+            }
+        };
         println!(
-            "{:<16} {:<14} {:>3}/{:<4} {:>6.2}-{:<6.2} {:>9.1} {:>11.2} {:>9.2} {:>9.1}",
+            "{:<16} {:<14} {:>3}/{:<4} {:>6.2}-{:<6.2} {:>9} {:>11} {:>9.2} {:>9.1}",
             s.scenario,
             s.planner,
             s.successes,
             s.episodes,
             s.success_ci_low,
             s.success_ci_high,
-            s.time_s[0],
-            s.max_swing_deg[0],
+            or_dash(s.time_s[0], 1),
+            or_dash(s.max_swing_deg[0], 2),
             s.plan_ms_mean,
             s.act_us_mean
         );

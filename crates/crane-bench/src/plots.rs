@@ -92,7 +92,7 @@ pub fn success<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Summary])
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..groups, 0.0..1.05)
+        .build_cartesian_2d(0.0..groups, 0.0..1.3)
         .map_err(err)?;
     chart
         .configure_mesh()
@@ -136,7 +136,7 @@ pub fn success<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Summary])
         });
         chart.draw_series(whiskers).map_err(err)?;
     }
-    legend(&mut chart, SeriesLabelPosition::LowerRight)
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(

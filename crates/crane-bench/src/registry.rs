@@ -77,11 +77,7 @@ fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, String), String> {
 /// Builds a controller and describes its resolved configuration.
 type ControllerCtor = fn(&Scenario) -> Result<(Box<dyn Controller>, String), String>;
 
-fn pair(
-    planned: bool,
-    controller: ControllerCtor,
-    s: &Scenario,
-) -> Result<PlannerPair, String> {
+fn pair(planned: bool, controller: ControllerCtor, s: &Scenario) -> Result<PlannerPair, String> {
     let (controller, ccfg) = controller(s)?;
     if !planned {
         return Ok(PlannerPair {
