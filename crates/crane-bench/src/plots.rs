@@ -98,14 +98,7 @@ pub fn success<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Summary])
         .configure_mesh()
         .disable_x_mesh()
         .x_labels(scenarios.len().max(1) * 2 + 1)
-        .x_label_formatter(&|x| {
-            let i = x.floor() as usize;
-            if (x - x.floor() - 0.5).abs() < 1e-6 && i < scenarios.len() {
-                scenarios[i].to_string()
-            } else {
-                String::new()
-            }
-        })
+        .x_label_formatter(&|x| group_label(&scenarios, *x))
         .y_desc("success rate")
         .draw()
         .map_err(err)?;
@@ -153,6 +146,16 @@ fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
         .map_err(err)
 }
 
+/// The scenario name at the centre of its group on the x axis (groups are unit wide).
+fn group_label(scenarios: &[&str], x: f64) -> String {
+    let i = x.floor() as usize;
+    if (x - x.floor() - 0.5).abs() < 1e-6 && i < scenarios.len() {
+        scenarios[i].to_string()
+    } else {
+        String::new()
+    }
+}
+
 fn unique<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
     let mut v: Vec<&str> = Vec::new();
     for x in it {
@@ -187,14 +190,7 @@ pub fn boxes<DB: DrawingBackend>(
         .configure_mesh()
         .disable_x_mesh()
         .x_labels(scenarios.len().max(1) * 2 + 1)
-        .x_label_formatter(&|x| {
-            let i = x.floor() as usize;
-            if (x - x.floor() - 0.5).abs() < 1e-6 && i < scenarios.len() {
-                scenarios[i].to_string()
-            } else {
-                String::new()
-            }
-        })
+        .x_label_formatter(&|x| group_label(&scenarios, *x))
         .y_desc(y_desc)
         .draw()
         .map_err(err)?;

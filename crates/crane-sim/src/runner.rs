@@ -20,6 +20,18 @@ pub struct TraceSample {
     pub swing_deg: f64,
 }
 
+impl TraceSample {
+    /// The sample of an observation.
+    pub fn of(obs: &crane_core::Observation) -> TraceSample {
+        TraceSample {
+            time_s: obs.time_s,
+            payload: obs.payload_pos,
+            tip: obs.tip_pos,
+            swing_deg: obs.swing.angle_rad.to_degrees(),
+        }
+    }
+}
+
 /// What an episode did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeSummary {
@@ -99,12 +111,7 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     let mut act_total_us = 0.0;
     loop {
         if opts.trace {
-            s.trace.push(TraceSample {
-                time_s: obs.time_s,
-                payload: obs.payload_pos,
-                tip: obs.tip_pos,
-                swing_deg: obs.swing.angle_rad.to_degrees(),
-            });
+            s.trace.push(TraceSample::of(&obs));
         }
         if opts.clearance {
             let pose = scenario
@@ -150,12 +157,7 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     s.act_us_mean = act_total_us / f64::from(s.steps.max(1));
     s.fallbacks = ctrl.stats().fallbacks;
     if opts.trace {
-        s.trace.push(TraceSample {
-            time_s: obs.time_s,
-            payload: obs.payload_pos,
-            tip: obs.tip_pos,
-            swing_deg: obs.swing.angle_rad.to_degrees(),
-        });
+        s.trace.push(TraceSample::of(&obs));
     }
     s
 }
