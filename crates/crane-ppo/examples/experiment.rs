@@ -1,0 +1,181 @@
+//! Reward-engineering experiments: `train-ppo` on a scenario whose reward parameters and
+//! episode length are overridden in code (the scenario files stay untouched), then a
+//! deterministic evaluation of the final model on validation targets drawn with seeds that
+//! are not the scenario's evaluation seeds.
+//!
+//! `cargo run --release -p crane-ppo --example experiment -- --scenario loading_free
+//!  --out /tmp/exp --p1 10 --p3 -0.01 --steps 1000000`
+#![allow(clippy::print_stdout, clippy::print_stderr, missing_docs)]
+
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use clap::Parser;
+use crane_core::{Controller, Task};
+use crane_ppo::PpoController;
+use crane_ppo::cli::{Args, load_scenario, run};
+use crane_sim::{Env, RunOptions, SimConfig, run_task};
+
+#[derive(Debug, Parser)]
+struct Exp {
+    #[command(flatten)]
+    train: Args,
+    /// Override reward p1 (closeness, p1 * 2^-|L|).
+    #[arg(long)]
+    p1: Option<f64>,
+    /// Override reward p2 (swing, p2 * theta / theta_thr).
+    #[arg(long, allow_hyphen_values = true)]
+    p2: Option<f64>,
+    /// Override reward p3 (per step).
+    #[arg(long, allow_hyphen_values = true)]
+    p3: Option<f64>,
+    /// Override reward p4 (collision).
+    #[arg(long, allow_hyphen_values = true)]
+    p4: Option<f64>,
+    /// Override reward p5 (reaching).
+    #[arg(long)]
+    p5: Option<f64>,
+    /// Override N_step (episode length).
+    #[arg(long)]
+    max_steps: Option<u32>,
+    /// Validation episodes after training (0: none).
+    #[arg(long, default_value_t = 50)]
+    eval_episodes: u32,
+    /// Only evaluate the model already in --out.
+    #[arg(long)]
+    eval_only: bool,
+    /// Print each validation episode (outcome, payload at the end, highest payload z).
+    #[arg(long)]
+    verbose_eval: bool,
+    /// Evaluate this checkpoint instead of `<out>/model.ppo`.
+    #[arg(long)]
+    model: Option<std::path::PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let exp = Exp::parse();
+    let mut s = match load_scenario(&exp.train.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let Some(v) = exp.p1 {
+        s.reward.p1 = v;
+    }
+    if let Some(v) = exp.p2 {
+        s.reward.p2 = v;
+    }
+    if let Some(v) = exp.p3 {
+        s.reward.p3 = v;
+    }
+    if let Some(v) = exp.p4 {
+        s.reward.p4 = v;
+    }
+    if let Some(v) = exp.p5 {
+        s.reward.p5 = v;
+    }
+    if let Some(v) = exp.max_steps {
+        s.limits.max_steps = v;
+    }
+    eprintln!(
+        "scenario {}: p = ({}, {}, {}, {}, {}), N_step {}",
+        s.name, s.reward.p1, s.reward.p2, s.reward.p3, s.reward.p4, s.reward.p5, s.limits.max_steps
+    );
+    if !exp.eval_only {
+        match run(&exp.train, Some(s.clone())) {
+            Ok(sum) => {
+                println!("train_steps_per_s {:.1}", sum.steps_per_s);
+                println!(
+                    "wall_s {:.1} (rollouts {:.1} s, updates {:.1} s)",
+                    sum.wall_s, sum.rollout_s, sum.update_s
+                );
+                if let Some(r) = sum.last {
+                    println!(
+                        "train_final return {:.2} success {:.3} len {:.1}",
+                        r.mean_return, r.success_rate, r.mean_episode_length
+                    );
+                }
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    if exp.eval_episodes == 0 {
+        return ExitCode::SUCCESS;
+    }
+    let path = exp
+        .model
+        .clone()
+        .unwrap_or_else(|| exp.train.out.join("model.ppo"));
+    let mut ctrl = match PpoController::load(&path) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let s = Arc::new(s);
+    let mut env = match Env::new(Task::sample(Arc::clone(&s), 0), SimConfig::default()) {
+        Ok(e) => e,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut outcomes: BTreeMap<String, u32> = BTreeMap::new();
+    let mut times = Vec::new();
+    let mut swings = Vec::new();
+    let mut errors = Vec::new();
+    for i in 0..exp.eval_episodes {
+        // Validation seeds: not Task::episode_seed(scenario.seed, _), the evaluation set.
+        let task = Task::sample(Arc::clone(&s), 0x5EED_0000 + u64::from(i));
+        let target = task.target;
+        let opts = RunOptions {
+            trace: exp.verbose_eval,
+            ..RunOptions::default()
+        };
+        let r = run_task(&mut env, &mut ctrl as &mut dyn Controller, task, None, opts);
+        if exp.verbose_eval
+            && let Some(last) = r.trace.last()
+        {
+            let top = r.trace.iter().map(|t| t.payload.z).fold(f64::MIN, f64::max);
+            println!(
+                "episode {i}: {} after {} steps; target {:.2?}; payload at {:.2?}, highest z {top:.2}",
+                r.outcome, r.steps, target, last.payload
+            );
+        }
+        *outcomes.entry(r.outcome.to_string()).or_default() += 1;
+        errors.push(r.final_error_m);
+        if r.outcome.is_success() {
+            times.push(r.time_s);
+            swings.push(r.max_swing_deg);
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v[v.len() / 2]
+        }
+    };
+    let ok = times.len();
+    println!(
+        "final distance to target: median {:.2} m, max {:.2} m",
+        median(&mut errors),
+        errors.last().copied().unwrap_or(f64::NAN)
+    );
+    println!(
+        "validation success {ok}/{} = {:.3}; median time {:.1} s, median max swing {:.1} deg; outcomes {outcomes:?}",
+        exp.eval_episodes,
+        ok as f64 / f64::from(exp.eval_episodes),
+        median(&mut times),
+        median(&mut swings)
+    );
+    ExitCode::SUCCESS
+}

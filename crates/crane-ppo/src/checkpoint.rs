@@ -1,0 +1,250 @@
+//! The checkpoint file: one file holding the format version, the observation layout, the
+//! resolved configuration, the observation normaliser, the training progress, a
+//! description of the training environment, the weights and (for resuming) the optimiser
+//! state.
+//!
+//! Layout of a `.ppo` file, all lengths little-endian `u64`:
+//! ```text
+//! b"CRANE-PPO\n"            magic (10 bytes)
+//! len, header               TOML: [`CheckpointMeta`], starting with `format_version`
+//! len, weights              burnpack bytes of the actor-critic (burn's `ModuleRecord`)
+//! len, optimizer            burnpack bytes of the Adam state (len 0: none)
+//! ```
+//! The header is text so that a person can read what a model is (`head -c 2000 m.ppo`).
+//! Files are written to a temporary file in the same directory and renamed into place.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::PpoError;
+use crate::config::PpoConfig;
+use crate::norm::{RewardScaler, RunningNorm};
+
+/// The first bytes of every checkpoint file.
+pub const MAGIC: &[u8; 10] = b"CRANE-PPO\n";
+
+/// The version of the checkpoint format this crate reads and writes. Bump it whenever the
+/// header, the network or the observation layouts change meaning.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Which observation vector a policy reads: a name and a length.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayoutInfo {
+    /// Name of the layout (`paper`, `extended`, or a test task's name).
+    pub name: String,
+    /// Number of components.
+    pub len: usize,
+}
+
+/// How far a run got.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Progress {
+    /// Environment steps done.
+    pub steps_done: u64,
+    /// Rollout-and-update iterations done.
+    pub iterations: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Curriculum stage reached (0 without a curriculum).
+    #[serde(default)]
+    pub stage: u32,
+}
+
+/// The header of a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointMeta {
+    /// [`FORMAT_VERSION`] of the writer.
+    pub format_version: u32,
+    /// The observation layout the policy was trained on.
+    pub layout: LayoutInfo,
+    /// Number of action components.
+    pub act_dim: usize,
+    /// The resolved training configuration.
+    pub config: PpoConfig,
+    /// The observation normaliser (part of the policy).
+    pub obs_norm: RunningNorm,
+    /// The reward scaler's state (training only).
+    pub reward_scaler: Option<RewardScaler>,
+    /// Training progress.
+    pub progress: Progress,
+    /// The training environment as the trainer was told (scenario, rewards, limits).
+    pub env: toml::Table,
+}
+
+/// A checkpoint in memory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint {
+    /// The header.
+    pub meta: CheckpointMeta,
+    /// Burnpack bytes of the network.
+    pub weights: Vec<u8>,
+    /// Burnpack bytes of the optimiser state, if saved.
+    pub optimizer: Option<Vec<u8>>,
+}
+
+fn bad(path: &Path, problem: impl Into<String>) -> PpoError {
+    PpoError::CheckpointFile {
+        path: path.to_path_buf(),
+        problem: problem.into(),
+    }
+}
+
+fn take<'a>(bytes: &mut &'a [u8], n: usize, what: &str, path: &Path) -> Result<&'a [u8], PpoError> {
+    if bytes.len() < n {
+        return Err(bad(path, format!("truncated file: {what} is cut off")));
+    }
+    let (head, rest) = bytes.split_at(n);
+    *bytes = rest;
+    Ok(head)
+}
+
+fn take_section<'a>(bytes: &mut &'a [u8], what: &str, path: &Path) -> Result<&'a [u8], PpoError> {
+    let len = take(bytes, 8, what, path)?;
+    let mut b = [0u8; 8];
+    b.copy_from_slice(len);
+    let n = usize::try_from(u64::from_le_bytes(b))
+        .map_err(|_| bad(path, format!("{what}: length does not fit in memory")))?;
+    take(bytes, n, what, path)
+}
+
+impl Checkpoint {
+    /// The file's bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, PpoError> {
+        let header = toml::to_string(&self.meta)
+            .map_err(|e| PpoError::Checkpoint(format!("header: {e}")))?;
+        let opt: &[u8] = self.optimizer.as_deref().unwrap_or(&[]);
+        let mut out =
+            Vec::with_capacity(MAGIC.len() + 24 + header.len() + self.weights.len() + opt.len());
+        out.extend_from_slice(MAGIC);
+        for section in [header.as_bytes(), &self.weights, opt] {
+            out.extend_from_slice(&(section.len() as u64).to_le_bytes());
+            out.extend_from_slice(section);
+        }
+        Ok(out)
+    }
+
+    /// Parses a checkpoint file's bytes; `path` is for the messages.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint, PpoError> {
+        let mut rest = bytes;
+        let magic = take(&mut rest, MAGIC.len(), "magic", path)
+            .map_err(|_| bad(path, "not a crane-ppo checkpoint (file too short)"))?;
+        if magic != MAGIC {
+            return Err(bad(path, "not a crane-ppo checkpoint (wrong magic bytes)"));
+        }
+        let header = take_section(&mut rest, "header", path)?;
+        let header = std::str::from_utf8(header).map_err(|_| bad(path, "header is not UTF-8"))?;
+        let table: toml::Table = header
+            .parse()
+            .map_err(|e| bad(path, format!("header is not TOML: {e}")))?;
+        match table
+            .get("format_version")
+            .and_then(toml::Value::as_integer)
+        {
+            Some(v) if v == i64::from(FORMAT_VERSION) => {}
+            Some(v) => {
+                return Err(PpoError::FormatVersion {
+                    path: path.to_path_buf(),
+                    found: v,
+                    expected: FORMAT_VERSION,
+                });
+            }
+            None => return Err(bad(path, "header has no integer `format_version`")),
+        }
+        let meta: CheckpointMeta = table
+            .try_into()
+            .map_err(|e| bad(path, format!("header: {e}")))?;
+        if meta.layout.len != meta.obs_norm.dim() {
+            return Err(bad(
+                path,
+                format!(
+                    "layout `{}` has {} components but the normaliser has {}",
+                    meta.layout.name,
+                    meta.layout.len,
+                    meta.obs_norm.dim()
+                ),
+            ));
+        }
+        if !meta.obs_norm.is_sane() {
+            return Err(bad(
+                path,
+                "observation normaliser holds non-finite statistics",
+            ));
+        }
+        let weights = take_section(&mut rest, "weights", path)?.to_vec();
+        let opt = take_section(&mut rest, "optimizer", path)?;
+        if !rest.is_empty() {
+            return Err(bad(
+                path,
+                format!("{} unexpected bytes after the last section", rest.len()),
+            ));
+        }
+        Ok(Checkpoint {
+            meta,
+            weights,
+            optimizer: (!opt.is_empty()).then(|| opt.to_vec()),
+        })
+    }
+
+    /// Writes the checkpoint to `path` atomically (temporary file, then rename).
+    pub fn save(&self, path: &Path) -> Result<(), PpoError> {
+        let bytes = self.to_bytes()?;
+        write_atomic(path, &bytes)
+    }
+
+    /// Reads a checkpoint file.
+    pub fn load(path: &Path) -> Result<Checkpoint, PpoError> {
+        let bytes = std::fs::read(path).map_err(|e| PpoError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        Checkpoint::from_bytes(&bytes, path)
+    }
+
+    /// Checks that the checkpoint's policy reads observations of `layout`.
+    pub fn expect_layout(&self, layout: &LayoutInfo, path: &Path) -> Result<(), PpoError> {
+        if &self.meta.layout != layout {
+            return Err(PpoError::LayoutMismatch {
+                path: path.to_path_buf(),
+                found: format!(
+                    "{} ({} values)",
+                    self.meta.layout.name, self.meta.layout.len
+                ),
+                expected: format!("{} ({} values)", layout.name, layout.len),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory and a rename,
+/// so that a reader never sees a half-written file and an old file survives a failure.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PpoError> {
+    let io = |e| PpoError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}

@@ -1,0 +1,428 @@
+//! The `train-ppo` command line: train a PPO policy on a crane scenario.
+//!
+//! Writes into `--out`: `model.ppo` (the final policy), `checkpoints/step_<N>.ppo` (every
+//! `--checkpoint-every` steps, with the optimiser state, for `--resume`),
+//! `learning_curve.csv` (steps, mean_return, success_rate, mean_episode_length over the
+//! last 100 training episodes; rewritten atomically after every iteration) and `run.toml`
+//! (the command, the resolved configuration, the environment, wall time and speed). It
+//! ends by printing `train_steps_per_s <value>`.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+
+use clap::Parser;
+use crane_core::Scenario;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::checkpoint::{Checkpoint, write_atomic};
+use crate::config::PpoConfig;
+use crate::crane::{CraneEnv, Curriculum, ObsLayout, PpoScenarioConfig, env_info};
+use crate::curve::{CurveRow, LearningCurve};
+use crate::trainer::Trainer;
+use crate::{PpoError, Progress};
+
+/// Train a PPO lift-path policy on a crane scenario (paper: Xiao et al., sections 2-3).
+#[derive(Debug, Clone, Parser)]
+#[command(name = "train-ppo", version, about)]
+pub struct Args {
+    /// Scenario: a shipped set name (`loading_lidar`, `loading_free`, ...) or a TOML path.
+    #[arg(long)]
+    pub scenario: String,
+    /// Environment steps to train for in total (a resumed run counts the steps done).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub steps: u64,
+    /// Master seed of the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "ppo-run")]
+    pub out: PathBuf,
+    /// Observation layout: `paper` (Table 1) or `extended`.
+    #[arg(long, default_value = "paper", value_parser = parse_layout)]
+    pub layout: ObsLayout,
+    /// Threads stepping the environments (does not change the results).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Continue from a checkpoint (its configuration is used; `--threads` may differ).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Write into an output directory that already holds a model.
+    #[arg(long)]
+    pub force: bool,
+    /// Steps between checkpoints.
+    #[arg(long, default_value_t = 100_000)]
+    pub checkpoint_every: u64,
+    /// No progress bar (a line per 10 % instead).
+    #[arg(long)]
+    pub quiet: bool,
+    /// Environments stepped in parallel.
+    #[arg(long, default_value_t = 8)]
+    pub n_envs: usize,
+    /// Steps per rollout, over all environments.
+    #[arg(long, default_value_t = 2048)]
+    pub n_steps: usize,
+    /// Optimisation epochs per rollout.
+    #[arg(long, default_value_t = 10)]
+    pub n_epochs: usize,
+    /// Minibatch size.
+    #[arg(long, default_value_t = 64)]
+    pub minibatch_size: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 3e-4)]
+    pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0 (also on when the scenario's
+    /// `[planners.ppo] anneal_lr` is true).
+    #[arg(long)]
+    pub anneal_lr: bool,
+    /// Discount factor.
+    #[arg(long, default_value_t = 0.99)]
+    pub gamma: f64,
+    /// GAE lambda.
+    #[arg(long, default_value_t = 0.95)]
+    pub gae_lambda: f64,
+    /// PPO clip range.
+    #[arg(long, default_value_t = 0.2)]
+    pub clip_coef: f64,
+    /// Value-loss weight.
+    #[arg(long, default_value_t = 0.5)]
+    pub vf_coef: f64,
+    /// Entropy-bonus weight.
+    #[arg(long, default_value_t = 0.0)]
+    pub ent_coef: f64,
+    /// Global gradient-norm limit.
+    #[arg(long, default_value_t = 0.5)]
+    pub max_grad_norm: f64,
+    /// Initial log standard deviation of the Gaussian policy (default: the scenario's
+    /// `[planners.ppo] init_log_std`, else 0).
+    #[arg(long, allow_hyphen_values = true)]
+    pub init_log_std: Option<f64>,
+    /// Stop an update early above this approximate KL.
+    #[arg(long)]
+    pub target_kl: Option<f64>,
+    /// Do not scale rewards by the running return std.
+    #[arg(long)]
+    pub no_norm_reward: bool,
+    /// Reach-tolerance curriculum: stage tolerances in m, largest first, comma-separated
+    /// (replaces the scenario's `[planners.ppo.curriculum]`).
+    #[arg(long, value_delimiter = ',')]
+    pub reach_curriculum: Vec<f64>,
+    /// With `--reach-curriculum`: success rate that ends a stage.
+    #[arg(long, default_value_t = 0.7)]
+    pub curriculum_success: f64,
+    /// With `--reach-curriculum`: episodes a stage lasts at least.
+    #[arg(long, default_value_t = 100)]
+    pub curriculum_episodes: u32,
+    /// Train without the scenario's curriculum.
+    #[arg(long)]
+    pub no_curriculum: bool,
+}
+
+fn parse_layout(s: &str) -> Result<ObsLayout, String> {
+    s.parse().map_err(|e: PpoError| e.to_string())
+}
+
+impl Args {
+    /// The PPO configuration these arguments ask for.
+    pub fn config(&self) -> PpoConfig {
+        PpoConfig {
+            seed: self.seed,
+            n_envs: self.n_envs,
+            n_steps: self.n_steps,
+            n_epochs: self.n_epochs,
+            minibatch_size: self.minibatch_size,
+            learning_rate: self.learning_rate,
+            anneal_lr: self.anneal_lr,
+            gamma: self.gamma,
+            gae_lambda: self.gae_lambda,
+            clip_coef: self.clip_coef,
+            vf_coef: self.vf_coef,
+            ent_coef: self.ent_coef,
+            max_grad_norm: self.max_grad_norm,
+            target_kl: self.target_kl,
+            norm_reward: !self.no_norm_reward,
+            init_log_std: self
+                .init_log_std
+                .unwrap_or(PpoConfig::default().init_log_std),
+            threads: self.threads,
+            ..PpoConfig::default()
+        }
+    }
+}
+
+/// Loads a scenario by set name or path.
+pub fn load_scenario(name_or_path: &str) -> Result<Scenario, PpoError> {
+    let p = Path::new(name_or_path);
+    let looks_like_path = name_or_path.ends_with(".toml") || name_or_path.contains('/');
+    Ok(if looks_like_path || p.is_file() {
+        Scenario::load(p)?
+    } else {
+        Scenario::by_name(name_or_path)?
+    })
+}
+
+/// What a finished run reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Steps trained in this invocation.
+    pub steps: u64,
+    /// Wall time of the training loop (s).
+    pub wall_s: f64,
+    /// Training speed (environment steps per second, network included).
+    pub steps_per_s: f64,
+    /// Time spent collecting rollouts (s).
+    pub rollout_s: f64,
+    /// Time spent in the PPO updates (s).
+    pub update_s: f64,
+    /// The final curve point.
+    pub last: Option<CurveRow>,
+}
+
+/// Trains as `args` say, reporting progress on stderr. `scenario` overrides `--scenario`
+/// (examples use this to train on a modified scenario).
+pub fn run(args: &Args, scenario: Option<Scenario>) -> Result<RunSummary, PpoError> {
+    let scenario = Arc::new(match scenario {
+        Some(s) => s,
+        None => load_scenario(&args.scenario)?,
+    });
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| PpoError::Io { path, source }
+    };
+    let model_path = args.out.join("model.ppo");
+    if model_path.exists() && !args.force && args.resume.is_none() {
+        return Err(PpoError::Config {
+            field: "out".into(),
+            problem: format!(
+                "{} already holds a model; use --force to overwrite or --resume to continue",
+                args.out.display()
+            ),
+        });
+    }
+    let layout = args.layout.info(&scenario);
+    let scn_cfg = PpoScenarioConfig::from_scenario(&scenario)?;
+    let curriculum = if args.no_curriculum {
+        None
+    } else if !args.reach_curriculum.is_empty() {
+        let c = Curriculum {
+            reach_tol_m: args.reach_curriculum.clone(),
+            advance_success: args.curriculum_success,
+            min_episodes: args.curriculum_episodes,
+        };
+        c.validate(&scenario)?;
+        Some(c)
+    } else {
+        scn_cfg.curriculum.clone()
+    };
+    let (mut trainer, mut curve) = match &args.resume {
+        Some(path) => {
+            let ckpt = Checkpoint::load(path)?;
+            ckpt.expect_layout(&layout, path)?;
+            let mut cfg = ckpt.meta.config.clone();
+            cfg.threads = args.threads;
+            let ckpt = Checkpoint {
+                meta: crate::CheckpointMeta {
+                    config: cfg.clone(),
+                    ..ckpt.meta
+                },
+                ..ckpt
+            };
+            let envs = CraneEnv::many(&scenario, args.layout, cfg.n_envs)?;
+            let done = ckpt.meta.progress.steps_done;
+            let trainer = Trainer::resume(ckpt, envs)?;
+            let curve_path = args.out.join("learning_curve.csv");
+            let mut curve = if curve_path.exists() {
+                let text = std::fs::read_to_string(&curve_path).map_err(io(&curve_path))?;
+                LearningCurve::from_csv(&text, &curve_path)?
+            } else {
+                LearningCurve::default()
+            };
+            curve.rows.retain(|r| r.steps <= done);
+            (trainer, curve)
+        }
+        None => {
+            let mut cfg = args.config();
+            if args.init_log_std.is_none()
+                && let Some(v) = scn_cfg.init_log_std
+            {
+                cfg.init_log_std = v;
+            }
+            cfg.anneal_lr |= scn_cfg.anneal_lr.unwrap_or(false);
+            cfg.validate()?;
+            let envs = CraneEnv::many(&scenario, args.layout, cfg.n_envs)?;
+            let mut info = env_info(&scenario, args.layout);
+            if let Some(c) = &curriculum {
+                let t = toml::Table::try_from(c)
+                    .map_err(|e| PpoError::Checkpoint(format!("curriculum: {e}")))?;
+                info.insert("curriculum".into(), t.into());
+            }
+            (
+                Trainer::new(cfg, envs, layout, info)?,
+                LearningCurve::default(),
+            )
+        }
+    };
+    let ckpt_dir = args.out.join("checkpoints");
+    std::fs::create_dir_all(&ckpt_dir).map_err(io(&ckpt_dir))?;
+    let total = args.steps;
+    let start_steps = trainer.steps_done();
+    let bar = if args.quiet {
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden())
+    } else {
+        ProgressBar::new(total)
+    };
+    if let Ok(style) =
+        ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {pos}/{len} {msg}")
+    {
+        bar.set_style(style);
+    }
+    bar.set_position(start_steps);
+    let t0 = Instant::now();
+    let mut next_ckpt =
+        (start_steps / args.checkpoint_every.max(1) + 1) * args.checkpoint_every.max(1);
+    let mut next_line = start_steps + total / 10;
+    let curve_path = args.out.join("learning_curve.csv");
+    let (mut rollout_s, mut update_s) = (0.0, 0.0);
+    let mut stage = trainer.stage() as usize;
+    // Successes of the current stage's latest episodes (a window of `min_episodes`).
+    let mut window: std::collections::VecDeque<bool> = std::collections::VecDeque::new();
+    let mut stages = Vec::new();
+    if let Some(c) = &curriculum {
+        let tol = c.tol(stage, &scenario);
+        trainer.envs_mut().for_each(|e| e.set_reach_tol(tol));
+    }
+    while trainer.steps_done() < total {
+        let it = trainer.iterate(total)?;
+        rollout_s += it.rollout_s;
+        update_s += it.update_s;
+        if let Some(c) = &curriculum
+            && stage < c.reach_tol_m.len()
+        {
+            let cap = c.min_episodes.max(1) as usize;
+            for ep in &it.episodes {
+                if window.len() == cap {
+                    window.pop_front();
+                }
+                window.push_back(ep.success);
+            }
+            let wins = window.iter().filter(|&&w| w).count();
+            if window.len() == cap && wins as f64 >= c.advance_success * cap as f64 {
+                stage += 1;
+                trainer.set_stage(stage as u32);
+                let tol = c.tol(stage, &scenario);
+                trainer.envs_mut().for_each(|e| e.set_reach_tol(tol));
+                let line = format!(
+                    "curriculum: stage {stage}, reach tolerance {tol} m from step {}",
+                    it.steps_done
+                );
+                if args.quiet {
+                    eprintln!("{line}");
+                } else {
+                    bar.println(line);
+                }
+                let mut row = toml::Table::new();
+                row.insert("stage".into(), (stage as i64).into());
+                row.insert("reach_tol_m".into(), tol.into());
+                row.insert("from_step".into(), (it.steps_done as i64).into());
+                stages.push(toml::Value::Table(row));
+                window.clear();
+            }
+        }
+        curve.push(CurveRow {
+            steps: it.steps_done,
+            mean_return: it.mean_return,
+            success_rate: it.success_rate,
+            mean_episode_length: it.mean_episode_length,
+        });
+        curve.write(&curve_path)?;
+        let sps = (it.steps_done - start_steps) as f64 / t0.elapsed().as_secs_f64();
+        let msg = format!(
+            "{sps:.0} steps/s  return {:.2}  success {:.0} %  len {:.0}",
+            it.mean_return,
+            100.0 * it.success_rate,
+            it.mean_episode_length
+        );
+        bar.set_position(it.steps_done.min(total));
+        bar.set_message(msg.clone());
+        if args.quiet && it.steps_done >= next_line {
+            eprintln!("{} / {total} steps: {msg}", it.steps_done);
+            next_line += total / 10;
+        }
+        if it.steps_done >= next_ckpt {
+            let path = ckpt_dir.join(format!("step_{}.ppo", it.steps_done));
+            trainer.checkpoint()?.save(&path)?;
+            next_ckpt += args.checkpoint_every.max(1);
+        }
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+    bar.finish();
+    let steps = trainer.steps_done() - start_steps;
+    let steps_per_s = steps as f64 / wall_s.max(1e-9);
+    trainer
+        .checkpoint()?
+        .save(&ckpt_dir.join(format!("step_{}.ppo", trainer.steps_done())))?;
+    let policy = trainer.policy();
+    let progress = Progress {
+        steps_done: trainer.steps_done(),
+        stage: trainer.stage(),
+        ..Progress::default()
+    };
+    policy.to_checkpoint(progress)?.save(&model_path)?;
+    let mut run = toml::Table::new();
+    run.insert(
+        "command".into(),
+        std::env::args().collect::<Vec<_>>().join(" ").into(),
+    );
+    run.insert("steps_this_run".into(), (steps as i64).into());
+    run.insert("wall_s".into(), wall_s.into());
+    run.insert("train_steps_per_s".into(), steps_per_s.into());
+    run.insert("rollout_s".into(), rollout_s.into());
+    run.insert("update_s".into(), update_s.into());
+    run.insert("threads".into(), (args.threads as i64).into());
+    let cfg = toml::Table::try_from(trainer.config())
+        .map_err(|e| PpoError::Checkpoint(format!("config: {e}")))?;
+    run.insert("config".into(), cfg.into());
+    run.insert("env".into(), env_info(&scenario, args.layout).into());
+    if let Some(c) = &curriculum {
+        let t = toml::Table::try_from(c)
+            .map_err(|e| PpoError::Checkpoint(format!("curriculum: {e}")))?;
+        run.insert("curriculum".into(), t.into());
+        run.insert("curriculum_stages".into(), toml::Value::Array(stages));
+    }
+    let text = toml::to_string(&run).map_err(|e| PpoError::Checkpoint(format!("run.toml: {e}")))?;
+    write_atomic(&args.out.join("run.toml"), text.as_bytes())?;
+    Ok(RunSummary {
+        steps,
+        wall_s,
+        steps_per_s,
+        rollout_s,
+        update_s,
+        last: curve.rows.last().copied(),
+    })
+}
+
+/// `train-ppo`'s entry point: parses the arguments, trains, prints the speed.
+pub fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args, None) {
+        Ok(summary) => {
+            if let Some(r) = summary.last {
+                eprintln!(
+                    "final: return {:.2}, success {:.1} %, episode length {:.0}; model in {}",
+                    r.mean_return,
+                    100.0 * r.success_rate,
+                    r.mean_episode_length,
+                    args.out.join("model.ppo").display()
+                );
+            }
+            println!("train_steps_per_s {:.1}", summary.steps_per_s);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("train-ppo: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,438 @@
+//! The crane as a PPO task: observation layouts, the [`PpoEnv`] over `crane_sim::Env`, and
+//! a loaded policy as a `crane_core::Controller`.
+
+use std::path::Path;
+use std::str::FromStr;
+use std::sync::Arc;
+
+use crane_core::{
+    Action, Controller, ControllerStats, CtrlError, DVec3, Observation, Outcome, PAPER_OBS_LEN,
+    Plan, Scenario, Task,
+};
+use crane_sim::{Env, SimConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::PpoError;
+use crate::checkpoint::LayoutInfo;
+use crate::env::{EnvStep, PpoEnv};
+use crate::policy::Policy;
+
+/// Which observation vector the policy reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObsLayout {
+    /// The paper's Table 1 (10 values): payload position, target position, distance,
+    /// lidar warning bit, rope angle (rad), step count.
+    Paper,
+    /// The paper's 10 values, then the swing components and rates (x rad, y rad,
+    /// x rad/s, y rad/s), the payload velocity (m/s, 3) and the lidar ranges (m, one per
+    /// ray of the scenario's lidar).
+    Extended,
+}
+
+/// Values of the extended layout before the lidar ranges.
+const EXTENDED_FIXED: usize = PAPER_OBS_LEN + 4 + 3;
+
+impl ObsLayout {
+    /// The name used on the command line and in checkpoints.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObsLayout::Paper => "paper",
+            ObsLayout::Extended => "extended",
+        }
+    }
+
+    /// Length of the vector for `scenario` (the extended layout depends on its lidar).
+    pub fn len(self, scenario: &Scenario) -> usize {
+        match self {
+            ObsLayout::Paper => PAPER_OBS_LEN,
+            ObsLayout::Extended => EXTENDED_FIXED + scenario.lidar.directions().len(),
+        }
+    }
+
+    /// Name and length for `scenario`, as checkpoints record them.
+    pub fn info(self, scenario: &Scenario) -> LayoutInfo {
+        LayoutInfo {
+            name: self.name().to_string(),
+            len: self.len(scenario),
+        }
+    }
+
+    /// Writes the vector of `obs` into `out` (its length must be [`Self::len`]).
+    pub fn write(self, obs: &Observation, out: &mut [f32]) {
+        out[..PAPER_OBS_LEN].copy_from_slice(&obs.paper_vector());
+        if self == ObsLayout::Extended {
+            let s = &obs.swing;
+            let v = obs.payload_vel.as_vec3();
+            let fixed = [
+                s.x_rad as f32,
+                s.y_rad as f32,
+                s.x_rate as f32,
+                s.y_rate as f32,
+                v.x,
+                v.y,
+                v.z,
+            ];
+            out[PAPER_OBS_LEN..EXTENDED_FIXED].copy_from_slice(&fixed);
+            let rest = &mut out[EXTENDED_FIXED..];
+            for (o, r) in rest.iter_mut().zip(obs.lidar_m.iter()) {
+                *o = *r;
+            }
+        }
+    }
+
+    /// The vector of `obs`.
+    pub fn vector(self, obs: &Observation, scenario: &Scenario) -> Vec<f32> {
+        let mut out = vec![0.0; self.len(scenario)];
+        self.write(obs, &mut out);
+        out
+    }
+}
+
+impl FromStr for ObsLayout {
+    type Err = PpoError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "paper" => Ok(ObsLayout::Paper),
+            "extended" => Ok(ObsLayout::Extended),
+            other => Err(PpoError::Config {
+                field: "layout".into(),
+                problem: format!("`{other}` is not a layout (paper, extended)"),
+            }),
+        }
+    }
+}
+
+/// The crane simulation as a [`PpoEnv`]: actions in `[-1, 1]^3` are boom-tip increments
+/// scaled by the scenario's `max_tip_step_m`; rewards are the scenario's (paper, Table 2).
+pub struct CraneEnv {
+    env: Env,
+    base: Arc<Scenario>,
+    pending_tol: Option<f64>,
+    layout: ObsLayout,
+    len: usize,
+    max_step_m: f64,
+    last_outcome: Option<Outcome>,
+}
+
+impl CraneEnv {
+    /// An environment of `scenario` read through `layout`.
+    pub fn new(scenario: Arc<Scenario>, layout: ObsLayout) -> Result<CraneEnv, PpoError> {
+        let len = layout.len(&scenario);
+        let max_step_m = scenario.limits.max_tip_step_m;
+        let task = Task::sample(Arc::clone(&scenario), 0);
+        let env = Env::new(task, SimConfig::default()).map_err(|e| PpoError::Env(e.to_string()))?;
+        Ok(CraneEnv {
+            env,
+            base: scenario,
+            pending_tol: None,
+            layout,
+            len,
+            max_step_m,
+            last_outcome: None,
+        })
+    }
+
+    /// `n` environments of `scenario`.
+    pub fn many(
+        scenario: &Arc<Scenario>,
+        layout: ObsLayout,
+        n: usize,
+    ) -> Result<Vec<CraneEnv>, PpoError> {
+        (0..n)
+            .map(|_| CraneEnv::new(Arc::clone(scenario), layout))
+            .collect()
+    }
+
+    /// Uses reach tolerance `tol_m` from the next episode on (a curriculum stage); the
+    /// rest of the scenario stays as given.
+    pub fn set_reach_tol(&mut self, tol_m: f64) {
+        self.pending_tol = Some(tol_m);
+    }
+
+    /// The reach tolerance of the current episode (m).
+    pub fn reach_tol(&self) -> f64 {
+        self.env.scenario().limits.reach_tol_m
+    }
+
+    /// How the last finished episode ended.
+    pub fn last_outcome(&self) -> Option<&Outcome> {
+        self.last_outcome.as_ref()
+    }
+}
+
+impl PpoEnv for CraneEnv {
+    fn obs_dim(&self) -> usize {
+        self.len
+    }
+
+    fn act_dim(&self) -> usize {
+        3
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        if let Some(tol) = self.pending_tol.take()
+            && tol != self.reach_tol()
+        {
+            let mut s = (*self.base).clone();
+            s.limits.reach_tol_m = tol;
+            let task = Task::sample(Arc::new(s), seed);
+            // The scenario was validated and only the tolerance changed: the task's target
+            // is reachable, so building cannot fail on it; keep the old env if it does.
+            if let Ok(env) = Env::new(task, SimConfig::default()) {
+                self.env = env;
+            }
+        }
+        let o = self.env.reset(seed);
+        self.layout.write(&o, obs);
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> EnvStep {
+        let m = self.max_step_m;
+        let d = DVec3::new(
+            f64::from(action[0].clamp(-1.0, 1.0)) * m,
+            f64::from(action[1].clamp(-1.0, 1.0)) * m,
+            f64::from(action[2].clamp(-1.0, 1.0)) * m,
+        );
+        let st = self.env.step(Action::TipDelta(d));
+        self.layout.write(&st.obs, obs);
+        let success = st.terminated.as_ref().is_some_and(Outcome::is_success);
+        if st.terminated.is_some() {
+            self.last_outcome.clone_from(&st.terminated);
+        } else if st.truncated {
+            self.last_outcome = Some(Outcome::Timeout);
+        }
+        EnvStep {
+            reward: st.reward as f32,
+            terminated: st.terminated.is_some(),
+            truncated: st.truncated,
+            success,
+        }
+    }
+}
+
+/// A training curriculum on the reach tolerance: the episode counts as reached within a
+/// larger distance first, shrinking stage by stage to the scenario's own tolerance.
+/// Read from the scenario's `[planners.ppo.curriculum]` table (or the command line).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Curriculum {
+    /// Reach tolerances of the stages before the scenario's own, largest first (m).
+    pub reach_tol_m: Vec<f64>,
+    /// A stage ends when the success rate over its latest `min_episodes` episodes
+    /// reaches this (default: 0.7).
+    #[serde(default = "default_advance")]
+    pub advance_success: f64,
+    /// The window of episodes the success rate is taken over (default: 100).
+    #[serde(default = "default_min_episodes")]
+    pub min_episodes: u32,
+}
+
+fn default_advance() -> f64 {
+    0.7
+}
+
+fn default_min_episodes() -> u32 {
+    100
+}
+
+/// The `[planners.ppo]` table of a scenario.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PpoScenarioConfig {
+    /// Initial log standard deviation of the policy for this task (default: none, the
+    /// trainer's 0).
+    pub init_log_std: Option<f64>,
+    /// Anneal the learning rate linearly to 0 over the run (default: none, the
+    /// trainer's false).
+    pub anneal_lr: Option<bool>,
+    /// The training curriculum, if any (default: none).
+    pub curriculum: Option<Curriculum>,
+}
+
+impl PpoScenarioConfig {
+    /// Reads and checks `[planners.ppo]` of `scenario` (absent: the default).
+    pub fn from_scenario(scenario: &Scenario) -> Result<PpoScenarioConfig, PpoError> {
+        let Some(v) = scenario.planners.get("ppo") else {
+            return Ok(PpoScenarioConfig::default());
+        };
+        let c: PpoScenarioConfig = v.clone().try_into().map_err(|e| PpoError::Config {
+            field: format!("{}: [planners.ppo]", scenario.source.display()),
+            problem: e.to_string(),
+        })?;
+        if let Some(cur) = &c.curriculum {
+            cur.validate(scenario)?;
+        }
+        if let Some(v) = c.init_log_std
+            && !v.is_finite()
+        {
+            return Err(PpoError::Config {
+                field: format!("{}: [planners.ppo] init_log_std", scenario.source.display()),
+                problem: "must be finite".into(),
+            });
+        }
+        Ok(c)
+    }
+}
+
+impl Curriculum {
+    /// Checks that the stages are finite, decreasing and above the scenario's tolerance.
+    pub fn validate(&self, scenario: &Scenario) -> Result<(), PpoError> {
+        let bad = |why: String| {
+            Err(PpoError::Config {
+                field: "curriculum.reach_tol_m".into(),
+                problem: why,
+            })
+        };
+        let final_tol = scenario.limits.reach_tol_m;
+        let mut prev = f64::INFINITY;
+        for &t in &self.reach_tol_m {
+            if !(t.is_finite() && t > final_tol && t < prev) {
+                return bad(format!(
+                    "stages must decrease and stay above the scenario's reach_tol_m {final_tol} (got {:?})",
+                    self.reach_tol_m
+                ));
+            }
+            prev = t;
+        }
+        if !(self.advance_success > 0.0 && self.advance_success <= 1.0) {
+            return Err(PpoError::Config {
+                field: "curriculum.advance_success".into(),
+                problem: "must be in (0, 1]".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The reach tolerance of stage `stage` (the scenario's own after the last).
+    pub fn tol(&self, stage: usize, scenario: &Scenario) -> f64 {
+        self.reach_tol_m
+            .get(stage)
+            .copied()
+            .unwrap_or(scenario.limits.reach_tol_m)
+    }
+}
+
+/// What a checkpoint records about the crane environment it was trained on.
+pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
+    let mut t = toml::Table::new();
+    t.insert("scenario".into(), scenario.name.clone().into());
+    t.insert(
+        "source".into(),
+        scenario.source.display().to_string().into(),
+    );
+    t.insert("layout".into(), layout.name().into());
+    let r = &scenario.reward;
+    for (k, v) in [
+        ("p1", r.p1),
+        ("p2", r.p2),
+        ("p3", r.p3),
+        ("p4", r.p4),
+        ("p5", r.p5),
+    ] {
+        t.insert(k.into(), v.into());
+    }
+    let l = &scenario.limits;
+    t.insert("max_steps".into(), i64::from(l.max_steps).into());
+    t.insert("theta_thr_deg".into(), l.theta_thr_deg.into());
+    t.insert("reach_tol_m".into(), l.reach_tol_m.into());
+    t.insert("control_period_s".into(), l.control_period_s.into());
+    t.insert("max_tip_step_m".into(), l.max_tip_step_m.into());
+    t
+}
+
+/// A trained policy as a `crane_core::Controller`: each control step it reads the
+/// observation through the checkpoint's layout and sends the mean action as a boom-tip
+/// increment (deterministic).
+pub struct PpoController {
+    policy: Policy,
+    layout: ObsLayout,
+    scenario: Option<Arc<Scenario>>,
+    obs: Vec<f32>,
+    stats: ControllerStats,
+}
+
+impl PpoController {
+    /// Loads the controller from a checkpoint file.
+    pub fn load(path: &Path) -> Result<PpoController, PpoError> {
+        PpoController::new(Policy::load(path, None)?)
+    }
+
+    /// The controller of a loaded policy (its layout must be `paper` or `extended`).
+    pub fn new(policy: Policy) -> Result<PpoController, PpoError> {
+        let layout: ObsLayout = policy.layout().name.parse()?;
+        if policy.act_dim() != 3 {
+            return Err(PpoError::Checkpoint(format!(
+                "the policy has {} action components, the crane takes 3",
+                policy.act_dim()
+            )));
+        }
+        if layout == ObsLayout::Paper && policy.layout().len != PAPER_OBS_LEN {
+            return Err(PpoError::Checkpoint(format!(
+                "layout `paper` must have {PAPER_OBS_LEN} values, the checkpoint says {}",
+                policy.layout().len
+            )));
+        }
+        Ok(PpoController {
+            policy,
+            layout,
+            scenario: None,
+            obs: Vec::new(),
+            stats: ControllerStats::default(),
+        })
+    }
+
+    /// The policy.
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+
+    /// The observation layout.
+    pub fn layout(&self) -> ObsLayout {
+        self.layout
+    }
+}
+
+impl Controller for PpoController {
+    fn reset(&mut self, task: &Task, _reference: Option<&Plan>) -> Result<(), CtrlError> {
+        let want = self.layout.len(&task.scenario);
+        if want != self.policy.layout().len {
+            return Err(CtrlError::Config(format!(
+                "the policy reads {} values of layout `{}`, scenario `{}` gives {want}",
+                self.policy.layout().len,
+                self.layout.name(),
+                task.scenario.name
+            )));
+        }
+        self.obs = vec![0.0; want];
+        self.scenario = Some(Arc::clone(&task.scenario));
+        self.stats = ControllerStats::default();
+        Ok(())
+    }
+
+    fn act(&mut self, obs: &Observation) -> Action {
+        self.stats.decisions += 1;
+        let Some(s) = &self.scenario else {
+            self.stats.fallbacks += 1;
+            return Action::TipDelta(DVec3::ZERO);
+        };
+        let m = s.limits.max_tip_step_m;
+        self.layout.write(obs, &mut self.obs);
+        match self.policy.act(&self.obs) {
+            Ok(a) if a.iter().all(|x| x.is_finite()) => Action::TipDelta(DVec3::new(
+                f64::from(a[0]) * m,
+                f64::from(a[1]) * m,
+                f64::from(a[2]) * m,
+            )),
+            _ => {
+                self.stats.fallbacks += 1;
+                Action::TipDelta(DVec3::ZERO)
+            }
+        }
+    }
+
+    fn stats(&self) -> ControllerStats {
+        self.stats
+    }
+}

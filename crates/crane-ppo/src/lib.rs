@@ -1,0 +1,135 @@
+//! PPO on burn for the loader crane: a Gaussian policy with a tanh MLP actor and a
+//! state-independent log std, a tanh MLP critic, rollouts of several environments stepped
+//! on threads, GAE with a value bootstrap on truncation, the clipped objective with value
+//! loss and entropy bonus, Adam with global gradient-norm clipping, observation
+//! normalisation saved with the weights, and checkpoints.
+//!
+//! # Use
+//! - Train: [`Trainer`] over any [`PpoEnv`] ([`CraneEnv`] for the crane, [`PointMass`] as a
+//!   toy); [`cli`] is the `train-ppo` command line.
+//! - Act: [`PpoController::load`] reads a checkpoint and implements
+//!   `crane_core::Controller` (the deterministic mean action as a boom-tip increment).
+//!
+//! # Choices
+//! - Actions are the Gaussian sample clipped to `[-1, 1]` and scaled by the scenario's
+//!   `max_tip_step_m` (the SB3/CleanRL convention; the log-probability is that of the
+//!   unclipped sample), rather than tanh-squashed.
+//! - Backend: burn's flex (pure-Rust CPU) with autodiff for the update; the rollout's
+//!   forward passes use a copy of the network without autodiff.
+//! - The normaliser is updated with each step's observations in environment order, and
+//!   rewards are scaled by the running std of the discounted return (both as SB3's
+//!   `VecNormalize` and CleanRL); advantages are normalised per minibatch.
+//! - Gradient clipping is by the global norm over all parameters (PyTorch's
+//!   `clip_grad_norm_`), implemented here since burn's clips each tensor on its own.
+//! - The rollout's forward passes and [`Policy::act`] run on [`FastNet`], a plain-Rust
+//!   copy of the weights (a few microseconds per observation, where a burn forward pass
+//!   of batch 1 costs tens); the update runs on burn with autodiff. A test checks that
+//!   both compute the same function.
+//! - Every draw comes from a generator per purpose and environment seeded from
+//!   `PpoConfig::seed`; the environments' threads share nothing, so a run is the same
+//!   bit for bit whatever `threads` is (tested).
+//! - Training on the crane uses a reach-tolerance [`Curriculum`] and a smaller initial
+//!   action noise, read from the scenario's `[planners.ppo]` table; see below.
+//!
+//! # Speed (measured on the shared 2-core machine, other builds and tests running)
+//! A whole 1M-step run on `loading_free` (the E6 recipe below, paper layout, 8 envs,
+//! dev profile: dependencies at opt-level 3, this crate at 1) took 297 s with
+//! `threads = 2`, 3,370 steps/s (rollouts 103 s, updates 193 s), and 364 s with
+//! `threads = 1`, 2,750 steps/s: the learning curves of the two runs are identical,
+//! byte for byte. Early training is slower per step than late training (a payload
+//! dragged on the ground costs the physics more): the first 61k steps ran at
+//! 1,360 (1 thread) and 1,570 (2 threads) steps/s with the machine's load average near 1.7.
+//! The update (10 epochs of 32 minibatches of 64 per 2,048 steps, burn with autodiff)
+//! costs about 1.3 ms per minibatch here, two thirds of the wall time.
+#![doc = include_str!("../REWARD.md")]
+
+pub mod checkpoint;
+pub mod cli;
+pub mod config;
+pub mod crane;
+pub mod curve;
+pub mod env;
+pub mod loss;
+pub mod model;
+pub mod norm;
+pub mod policy;
+pub mod trainer;
+
+use std::path::PathBuf;
+
+pub use checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
+pub use config::PpoConfig;
+pub use crane::{CraneEnv, Curriculum, ObsLayout, PpoController, PpoScenarioConfig, env_info};
+pub use curve::{CurveRow, LearningCurve};
+pub use env::{EnvStep, PointMass, PpoEnv};
+pub use model::{ActorCritic, FastNet};
+pub use norm::{RewardScaler, RunningNorm};
+pub use policy::Policy;
+pub use trainer::{EpisodeStats, IterationStats, Minibatch, Trainer, UpdateStats};
+
+/// Everything that can go wrong in this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum PpoError {
+    /// A configuration value is invalid.
+    #[error("config field `{field}`: {problem}")]
+    Config {
+        /// The field.
+        field: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The environment misbehaved or does not fit.
+    #[error("environment: {0}")]
+    Env(String),
+    /// Training produced non-finite values.
+    #[error("training diverged: {0}")]
+    Diverged(String),
+    /// A checkpoint's contents are inconsistent.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// A checkpoint file cannot be read as one.
+    #[error("checkpoint {}: {problem}", path.display())]
+    CheckpointFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A checkpoint was written by another version of the format.
+    #[error(
+        "checkpoint {}: format version {found}, this build reads version {expected}",
+        path.display()
+    )]
+    FormatVersion {
+        /// The file.
+        path: PathBuf,
+        /// The version in the file.
+        found: i64,
+        /// The version this build reads.
+        expected: u32,
+    },
+    /// A checkpoint's policy reads another observation layout.
+    #[error(
+        "checkpoint {}: the policy reads observation layout {found}, expected {expected}",
+        path.display()
+    )]
+    LayoutMismatch {
+        /// The file.
+        path: PathBuf,
+        /// The layout in the file.
+        found: String,
+        /// The layout asked for.
+        expected: String,
+    },
+    /// A scenario could not be loaded.
+    #[error(transparent)]
+    Scenario(#[from] crane_core::ScenarioError),
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}

@@ -1,0 +1,162 @@
+//! A trained policy for acting: the network (and a plain-Rust copy that runs the forward
+//! passes), the observation normaliser
+//! and the layout it reads, loaded from or saved to a checkpoint.
+
+use std::path::Path;
+
+use burn::tensor::Device;
+
+use crate::PpoError;
+use crate::checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
+use crate::config::PpoConfig;
+use crate::model::{ActorCritic, FastNet};
+use crate::norm::RunningNorm;
+
+/// A policy ready to act (deterministically, with the Gaussian's mean).
+#[derive(Debug, Clone)]
+pub struct Policy {
+    net: ActorCritic,
+    fast: FastNet,
+    obs_norm: RunningNorm,
+    layout: LayoutInfo,
+    config: PpoConfig,
+    env: toml::Table,
+    scratch: Vec<f32>,
+}
+
+impl Policy {
+    /// A policy from its parts (the network is moved to the plain flex device).
+    pub fn new(
+        net: ActorCritic,
+        obs_norm: RunningNorm,
+        layout: LayoutInfo,
+        config: PpoConfig,
+        env: toml::Table,
+    ) -> Policy {
+        let fast = FastNet::new(&net);
+        Policy {
+            fast,
+            net,
+            obs_norm,
+            layout,
+            config,
+            env,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Loads the policy of a checkpoint file, refusing another format version and, when
+    /// `layout` is given, a policy that reads another observation layout.
+    pub fn load(path: &Path, layout: Option<&LayoutInfo>) -> Result<Policy, PpoError> {
+        let ckpt = Checkpoint::load(path)?;
+        if let Some(l) = layout {
+            ckpt.expect_layout(l, path)?;
+        }
+        Policy::from_checkpoint(ckpt)
+    }
+
+    /// The policy of an in-memory checkpoint.
+    pub fn from_checkpoint(ckpt: Checkpoint) -> Result<Policy, PpoError> {
+        let m = ckpt.meta;
+        let device = Device::flex();
+        let net = ActorCritic::new(
+            m.layout.len,
+            m.act_dim,
+            &m.config.hidden,
+            m.config.init_log_std,
+            0,
+            &device,
+        )
+        .load_bytes(ckpt.weights)?;
+        Ok(Policy::new(net, m.obs_norm, m.layout, m.config, m.env))
+    }
+
+    /// A checkpoint holding only this policy (no optimiser state), e.g. for a final model.
+    pub fn to_checkpoint(&self, progress: Progress) -> Result<Checkpoint, PpoError> {
+        Ok(Checkpoint {
+            meta: CheckpointMeta {
+                format_version: FORMAT_VERSION,
+                layout: self.layout.clone(),
+                act_dim: self.act_dim(),
+                config: self.config.clone(),
+                obs_norm: self.obs_norm.clone(),
+                reward_scaler: None,
+                progress,
+                env: self.env.clone(),
+            },
+            weights: self.net.clone().to_bytes()?,
+            optimizer: None,
+        })
+    }
+
+    /// The observation layout the policy reads.
+    pub fn layout(&self) -> &LayoutInfo {
+        &self.layout
+    }
+
+    /// The configuration it was trained with.
+    pub fn config(&self) -> &PpoConfig {
+        &self.config
+    }
+
+    /// The training environment's description from the checkpoint.
+    pub fn env_info(&self) -> &toml::Table {
+        &self.env
+    }
+
+    /// The observation normaliser.
+    pub fn obs_norm(&self) -> &RunningNorm {
+        &self.obs_norm
+    }
+
+    /// Number of action components.
+    pub fn act_dim(&self) -> usize {
+        self.fast.act_dim()
+    }
+
+    fn normalize(&mut self, obs: &[f32]) -> Result<usize, PpoError> {
+        let d = self.layout.len;
+        if obs.is_empty() || !obs.len().is_multiple_of(d) {
+            return Err(PpoError::Env(format!(
+                "observation of {} values for layout `{}` of {d}",
+                obs.len(),
+                self.layout.name
+            )));
+        }
+        self.scratch.resize(obs.len(), 0.0);
+        self.obs_norm.normalize_into(obs, &mut self.scratch);
+        Ok(obs.len() / d)
+    }
+
+    /// The deterministic action for raw observations (one or more, row after row): the
+    /// Gaussian's mean clipped to `[-1, 1]`.
+    pub fn act(&mut self, obs: &[f32]) -> Result<Vec<f32>, PpoError> {
+        let rows = self.normalize(obs)?;
+        let (d, a) = (self.layout.len, self.act_dim());
+        let mut out = vec![0.0; rows * a];
+        for r in 0..rows {
+            self.fast.mean(
+                &self.scratch[r * d..(r + 1) * d],
+                &mut out[r * a..(r + 1) * a],
+            );
+        }
+        for m in &mut out {
+            *m = m.clamp(-1.0, 1.0);
+        }
+        Ok(out)
+    }
+
+    /// The critic's value of raw observations (one per row).
+    pub fn value(&mut self, obs: &[f32]) -> Result<Vec<f32>, PpoError> {
+        let rows = self.normalize(obs)?;
+        let d = self.layout.len;
+        Ok((0..rows)
+            .map(|r| self.fast.value(&self.scratch[r * d..(r + 1) * d]))
+            .collect())
+    }
+
+    /// The network (burn).
+    pub fn network(&self) -> &ActorCritic {
+        &self.net
+    }
+}

@@ -1,0 +1,896 @@
+//! The PPO trainer: rollouts of several environments stepped on threads, GAE, and the
+//! clipped-objective update with Adam and global gradient-norm clipping.
+//!
+//! One iteration ([`Trainer::iterate`]) collects `n_steps` transitions (`n_steps / n_envs`
+//! from each environment) with the current policy, then runs `n_epochs` passes of shuffled
+//! minibatches over them. The policy's forward pass runs on the calling thread for all
+//! environments at once; the environments are then stepped in `threads` chunks in
+//! parallel. Every random draw comes from generators seeded from `PpoConfig::seed`, one per
+//! environment for its action noise and its episode seeds, so a run does not depend on the
+//! thread count or scheduling.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::PpoError;
+use crate::checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
+use crate::config::PpoConfig;
+use crate::env::{EnvStep, PpoEnv};
+use crate::loss::{GaeInput, clip_grad_norm, gae, ppo_loss};
+use crate::model::{ActorCritic, FastNet, normal, values};
+use crate::norm::{RewardScaler, RunningNorm};
+use crate::policy::Policy;
+
+/// How many finished episodes the running statistics cover (SB3's `ep_rew_mean` window).
+pub const STATS_WINDOW: usize = 100;
+
+/// One finished training episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeStats {
+    /// Sum of the environment's (unscaled) rewards.
+    pub ret: f64,
+    /// Steps taken.
+    pub len: u32,
+    /// Whether it ended in success.
+    pub success: bool,
+}
+
+/// What one iteration did and measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationStats {
+    /// Environment steps done in total after this iteration.
+    pub steps_done: u64,
+    /// Episodes that ended during this iteration's rollout.
+    pub episodes: Vec<EpisodeStats>,
+    /// Mean return over the last [`STATS_WINDOW`] episodes (NaN before the first one ends).
+    pub mean_return: f64,
+    /// Success rate over the last [`STATS_WINDOW`] episodes (NaN before the first one ends).
+    pub success_rate: f64,
+    /// Mean episode length over the last [`STATS_WINDOW`] episodes.
+    pub mean_episode_length: f64,
+    /// Mean clipped-surrogate loss over the minibatches.
+    pub policy_loss: f64,
+    /// Mean value loss.
+    pub value_loss: f64,
+    /// Policy entropy after the update.
+    pub entropy: f64,
+    /// Mean approximate KL divergence between the rollout's and the updated policy.
+    pub approx_kl: f64,
+    /// Fraction of samples whose probability ratio was clipped.
+    pub clip_fraction: f64,
+    /// Explained variance of the returns by the rollout's values.
+    pub explained_variance: f64,
+    /// Mean global gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Standard deviation of each action component after the update.
+    pub action_std: Vec<f64>,
+    /// Learning rate used.
+    pub learning_rate: f64,
+    /// Wall time of the rollout (s).
+    pub rollout_s: f64,
+    /// Wall time of the update (s).
+    pub update_s: f64,
+}
+
+/// One environment with its own seed stream and episode counters.
+struct Slot<E> {
+    env: E,
+    seeds: ChaCha8Rng,
+    ep_return: f64,
+    ep_len: u32,
+}
+
+/// What stepping one environment produced.
+#[derive(Debug, Clone, Copy, Default)]
+struct SlotOut {
+    step: EnvStep,
+    /// The finished episode, when the step ended one (the env is then reset).
+    finished: Option<EpisodeStats>,
+}
+
+/// The rollout storage, allocated once: time-major, index `t * n_envs + e`.
+struct Buffer {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    logp: Vec<f32>,
+    values: Vec<f32>,
+    next_values: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+}
+
+impl Buffer {
+    fn new(len: usize, obs_dim: usize, act_dim: usize) -> Buffer {
+        Buffer {
+            obs: vec![0.0; len * obs_dim],
+            actions: vec![0.0; len * act_dim],
+            logp: vec![0.0; len],
+            values: vec![0.0; len],
+            next_values: vec![0.0; len],
+            rewards: vec![0.0; len],
+            terminated: vec![false; len],
+            truncated: vec![false; len],
+            advantages: vec![0.0; len],
+            returns: vec![0.0; len],
+        }
+    }
+}
+
+/// Runs one chunk of environments for one step: actions in, observations out; ended
+/// episodes are reset (the final observation goes to `final_obs`).
+fn step_chunk<E: PpoEnv>(
+    slots: &mut [Slot<E>],
+    actions: &[f32],
+    obs: &mut [f32],
+    final_obs: &mut [f32],
+    out: &mut [SlotOut],
+    obs_dim: usize,
+    act_dim: usize,
+) {
+    for (i, slot) in slots.iter_mut().enumerate() {
+        let a = &actions[i * act_dim..(i + 1) * act_dim];
+        let o = &mut obs[i * obs_dim..(i + 1) * obs_dim];
+        let step = slot.env.step(a, o);
+        slot.ep_return += f64::from(step.reward);
+        slot.ep_len += 1;
+        let mut finished = None;
+        if step.ended() {
+            final_obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(o);
+            finished = Some(EpisodeStats {
+                ret: slot.ep_return,
+                len: slot.ep_len,
+                success: step.success,
+            });
+            slot.ep_return = 0.0;
+            slot.ep_len = 0;
+            let seed = slot.seeds.random::<u64>();
+            slot.env.reset(seed, o);
+        }
+        out[i] = SlotOut { step, finished };
+    }
+}
+
+/// Derives a generator for stream `stream` of the run seeded `seed`, started at
+/// iteration `iteration` (0 for a fresh run, the iteration count on a resume).
+fn stream_rng(seed: u64, iteration: u64, stream: u64) -> ChaCha8Rng {
+    // SplitMix64 of (seed, iteration): distinct runs and resumes get unrelated keys.
+    let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(iteration.wrapping_add(1)));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    let mut rng = ChaCha8Rng::seed_from_u64(z ^ (z >> 31));
+    rng.set_stream(stream);
+    rng
+}
+
+/// Seed streams of a run (so that each draw has its own generator).
+const STREAM_INIT: u64 = 1;
+const STREAM_SHUFFLE: u64 = 2;
+const STREAM_NOISE: u64 = 1_000;
+const STREAM_EPISODES: u64 = 1_000_000;
+
+/// A PPO run over environments of type `E`.
+pub struct Trainer<E: PpoEnv> {
+    cfg: PpoConfig,
+    layout: LayoutInfo,
+    env_info: toml::Table,
+    slots: Vec<Slot<E>>,
+    device: Device,
+    model: ActorCritic,
+    optim: ModuleOptimizer,
+    obs_norm: RunningNorm,
+    rew: Option<RewardScaler>,
+    noise: Vec<ChaCha8Rng>,
+    shuffle: ChaCha8Rng,
+    obs_raw: Vec<f32>,
+    obs_n: Vec<f32>,
+    final_obs: Vec<f32>,
+    outs: Vec<SlotOut>,
+    buf: Buffer,
+    obs_dim: usize,
+    act_dim: usize,
+    progress: Progress,
+    recent: VecDeque<EpisodeStats>,
+}
+
+impl<E: PpoEnv> Trainer<E> {
+    /// A run of `cfg` over `envs` (exactly `cfg.n_envs` of them, all of the same shape),
+    /// whose observations follow `layout`. `env_info` describes the environment for the
+    /// checkpoints (scenario, reward parameters); it is stored, not interpreted.
+    pub fn new(
+        cfg: PpoConfig,
+        envs: Vec<E>,
+        layout: LayoutInfo,
+        env_info: toml::Table,
+    ) -> Result<Trainer<E>, PpoError> {
+        cfg.validate()?;
+        let (obs_dim, act_dim) = check_envs(&cfg, &envs, &layout)?;
+        let device = Device::flex().autodiff();
+        let model = ActorCritic::new(
+            obs_dim,
+            act_dim,
+            &cfg.hidden,
+            cfg.init_log_std,
+            stream_rng(cfg.seed, 0, STREAM_INIT).random(),
+            &device,
+        );
+        let optim = AdamConfig::new().init();
+        let obs_norm = RunningNorm::new(obs_dim, cfg.clip_obs);
+        let rew = cfg
+            .norm_reward
+            .then(|| RewardScaler::new(cfg.n_envs, cfg.gamma, cfg.clip_obs));
+        let progress = Progress::default();
+        Ok(Self::assemble(
+            cfg, layout, env_info, envs, device, model, optim, obs_norm, rew, progress,
+        ))
+    }
+
+    /// Continues the run saved in `ckpt` (weights, optimiser state, normalisers, progress)
+    /// over fresh `envs`. The episodes in flight when it was saved are not restored: the
+    /// environments start new episodes drawn from streams derived from the step count.
+    pub fn resume(ckpt: Checkpoint, envs: Vec<E>) -> Result<Trainer<E>, PpoError> {
+        let Checkpoint {
+            meta,
+            weights,
+            optimizer,
+        } = ckpt;
+        let cfg = meta.config.clone();
+        cfg.validate()?;
+        let (obs_dim, act_dim) = check_envs(&cfg, &envs, &meta.layout)?;
+        if obs_dim != meta.obs_norm.dim() || act_dim != meta.act_dim {
+            return Err(PpoError::Checkpoint(format!(
+                "checkpoint is for {} observations and {} actions, the environments have {obs_dim} and {act_dim}",
+                meta.obs_norm.dim(),
+                meta.act_dim
+            )));
+        }
+        let device = Device::flex().autodiff();
+        let model = ActorCritic::new(obs_dim, act_dim, &cfg.hidden, cfg.init_log_std, 0, &device)
+            .load_bytes(weights)?;
+        let mut optim = AdamConfig::new().init();
+        if let Some(bytes) = optimizer {
+            optim = optim
+                .from_bytes(Bytes::from_bytes_vec(bytes))
+                .map_err(|e| PpoError::Checkpoint(format!("optimizer state: {e}")))?;
+        }
+        let rew = match (cfg.norm_reward, meta.reward_scaler) {
+            (true, Some(r)) if r.returns.len() == cfg.n_envs => Some(r),
+            (true, _) => Some(RewardScaler::new(cfg.n_envs, cfg.gamma, cfg.clip_obs)),
+            (false, _) => None,
+        };
+        Ok(Self::assemble(
+            cfg,
+            meta.layout,
+            meta.env,
+            envs,
+            device,
+            model,
+            optim,
+            meta.obs_norm,
+            rew,
+            meta.progress,
+        ))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        cfg: PpoConfig,
+        layout: LayoutInfo,
+        env_info: toml::Table,
+        envs: Vec<E>,
+        device: Device,
+        model: ActorCritic,
+        optim: ModuleOptimizer,
+        obs_norm: RunningNorm,
+        rew: Option<RewardScaler>,
+        progress: Progress,
+    ) -> Trainer<E> {
+        let n = cfg.n_envs;
+        let obs_dim = layout.len;
+        let act_dim = model.act_dim();
+        // On a resume the streams continue from where the step count says, not from 0.
+        let epoch = progress.iterations;
+        let mut slots: Vec<Slot<E>> = envs
+            .into_iter()
+            .enumerate()
+            .map(|(e, env)| Slot {
+                env,
+                seeds: stream_rng(cfg.seed, epoch, STREAM_EPISODES + e as u64),
+                ep_return: 0.0,
+                ep_len: 0,
+            })
+            .collect();
+        let noise = (0..n)
+            .map(|e| stream_rng(cfg.seed, epoch, STREAM_NOISE + e as u64))
+            .collect();
+        let shuffle = stream_rng(cfg.seed, epoch, STREAM_SHUFFLE);
+        let mut obs_raw = vec![0.0; n * obs_dim];
+        for (e, slot) in slots.iter_mut().enumerate() {
+            let seed = slot.seeds.random::<u64>();
+            slot.env
+                .reset(seed, &mut obs_raw[e * obs_dim..(e + 1) * obs_dim]);
+        }
+        let mut obs_norm = obs_norm;
+        if progress.steps_done == 0 {
+            obs_norm.update(&obs_raw);
+        }
+        let obs_n = obs_norm.normalize(&obs_raw);
+        let len = cfg.n_steps;
+        Trainer {
+            layout,
+            env_info,
+            slots,
+            device,
+            model,
+            optim,
+            obs_norm,
+            rew,
+            noise,
+            shuffle,
+            obs_n,
+            final_obs: vec![0.0; n * obs_dim],
+            outs: vec![SlotOut::default(); n],
+            buf: Buffer::new(len, obs_dim, act_dim),
+            obs_raw,
+            obs_dim,
+            act_dim,
+            progress,
+            recent: VecDeque::with_capacity(STATS_WINDOW),
+            cfg,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PpoConfig {
+        &self.cfg
+    }
+
+    /// Environment steps done so far (over all environments).
+    pub fn steps_done(&self) -> u64 {
+        self.progress.steps_done
+    }
+
+    /// The environments (for inspection).
+    pub fn envs(&self) -> impl Iterator<Item = &E> {
+        self.slots.iter().map(|s| &s.env)
+    }
+
+    /// The environments, to change them between iterations (a curriculum).
+    pub fn envs_mut(&mut self) -> impl Iterator<Item = &mut E> {
+        self.slots.iter_mut().map(|s| &mut s.env)
+    }
+
+    /// The curriculum stage recorded in the progress (kept in checkpoints).
+    pub fn stage(&self) -> u32 {
+        self.progress.stage
+    }
+
+    /// Records the curriculum stage.
+    pub fn set_stage(&mut self, stage: u32) {
+        self.progress.stage = stage;
+    }
+
+    /// Collects one rollout and updates the networks on it. `total_steps` is the run's
+    /// length, for learning-rate annealing.
+    pub fn iterate(&mut self, total_steps: u64) -> Result<IterationStats, PpoError> {
+        let lr = if self.cfg.anneal_lr && total_steps > 0 {
+            let frac = 1.0 - self.progress.steps_done as f64 / total_steps as f64;
+            self.cfg.learning_rate * frac.max(0.0)
+        } else {
+            self.cfg.learning_rate
+        };
+        let t0 = Instant::now();
+        let episodes = self.rollout()?;
+        let rollout_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let upd = self.update(lr)?;
+        let update_s = t1.elapsed().as_secs_f64();
+        self.progress.steps_done += self.cfg.n_steps as u64;
+        self.progress.iterations += 1;
+        self.progress.episodes += episodes.len() as u64;
+        for ep in &episodes {
+            if self.recent.len() == STATS_WINDOW {
+                self.recent.pop_front();
+            }
+            self.recent.push_back(*ep);
+        }
+        let k = self.recent.len() as f64;
+        let (mean_return, success_rate, mean_episode_length) = if self.recent.is_empty() {
+            (f64::NAN, f64::NAN, f64::NAN)
+        } else {
+            (
+                self.recent.iter().map(|e| e.ret).sum::<f64>() / k,
+                self.recent.iter().filter(|e| e.success).count() as f64 / k,
+                self.recent.iter().map(|e| f64::from(e.len)).sum::<f64>() / k,
+            )
+        };
+        let action_std = values(self.model.log_std.val().inner())
+            .iter()
+            .map(|l| f64::from(*l).exp())
+            .collect();
+        Ok(IterationStats {
+            steps_done: self.progress.steps_done,
+            episodes,
+            mean_return,
+            success_rate,
+            mean_episode_length,
+            policy_loss: upd.policy_loss,
+            value_loss: upd.value_loss,
+            entropy: upd.entropy,
+            approx_kl: upd.approx_kl,
+            clip_fraction: upd.clip_fraction,
+            explained_variance: upd.explained_variance,
+            grad_norm: upd.grad_norm,
+            action_std,
+            learning_rate: lr,
+            rollout_s,
+            update_s,
+        })
+    }
+
+    fn rollout(&mut self) -> Result<Vec<EpisodeStats>, PpoError> {
+        let n = self.cfg.n_envs;
+        let (d, a) = (self.obs_dim, self.act_dim);
+        let steps = self.cfg.steps_per_env();
+        // The rollout's forward passes run on a plain copy of the weights.
+        let mut net = FastNet::new(&self.model);
+        let log_std: Vec<f64> = net.log_std.iter().map(|&l| f64::from(l)).collect();
+        let std: Vec<f64> = log_std.iter().map(|l| l.exp()).collect();
+        let half_log_2pi = 0.5 * std::f64::consts::TAU.ln();
+        let mut env_actions = vec![0.0f32; n * a];
+        let mut mean = vec![0.0f32; n * a];
+        let mut value = vec![0.0f32; n];
+        let mut raw_rewards = vec![0.0f32; n];
+        let mut ended = vec![false; n];
+        let mut finished = Vec::new();
+        let chunk = n.div_ceil(self.cfg.threads.min(n));
+        for t in 0..steps {
+            let base = t * n;
+            for e in 0..n {
+                let o = &self.obs_n[e * d..(e + 1) * d];
+                net.mean(o, &mut mean[e * a..(e + 1) * a]);
+                value[e] = net.value(o);
+            }
+            self.buf.obs[base * d..(base + n) * d].copy_from_slice(&self.obs_n);
+            for e in 0..n {
+                let i = base + e;
+                let mut lp = 0.0;
+                for k in 0..a {
+                    let z = normal(&mut self.noise[e]);
+                    let u = f64::from(mean[e * a + k]) + std[k] * z;
+                    let u32_ = u as f32;
+                    let zz = (f64::from(u32_) - f64::from(mean[e * a + k])) / std[k];
+                    lp += -0.5 * zz * zz - log_std[k] - half_log_2pi;
+                    self.buf.actions[i * a + k] = u32_;
+                    env_actions[e * a + k] = u32_.clamp(-1.0, 1.0);
+                }
+                self.buf.logp[i] = lp as f32;
+                self.buf.values[i] = value[e];
+            }
+            self.step_all(&env_actions, chunk);
+            if self.obs_raw.iter().any(|x| !x.is_finite()) {
+                return Err(PpoError::Env(
+                    "an environment returned a non-finite observation".into(),
+                ));
+            }
+            for e in 0..n {
+                let out = self.outs[e];
+                let i = base + e;
+                raw_rewards[e] = out.step.reward;
+                ended[e] = out.step.ended();
+                self.buf.terminated[i] = out.step.terminated;
+                self.buf.truncated[i] = out.step.truncated && !out.step.terminated;
+                if let Some(ep) = out.finished {
+                    finished.push(ep);
+                }
+            }
+            if raw_rewards.iter().any(|r| !r.is_finite()) {
+                return Err(PpoError::Env(
+                    "an environment returned a non-finite reward".into(),
+                ));
+            }
+            if let Some(r) = &mut self.rew {
+                r.scale(&mut raw_rewards, &ended);
+            }
+            self.buf.rewards[base..base + n].copy_from_slice(&raw_rewards);
+            // The normaliser sees each new observation once, in environment order.
+            self.obs_norm.update(&self.obs_raw);
+            self.obs_norm.normalize_into(&self.obs_raw, &mut self.obs_n);
+            for e in 0..n {
+                if self.buf.truncated[base + e] {
+                    let x = self.obs_norm.normalize(&self.final_obs[e * d..(e + 1) * d]);
+                    self.buf.next_values[base + e] = net.value(&x);
+                }
+            }
+        }
+        let last: Vec<f32> = (0..n)
+            .map(|e| net.value(&self.obs_n[e * d..(e + 1) * d]))
+            .collect();
+        for t in 0..steps {
+            for (e, &last_e) in last.iter().enumerate() {
+                let i = t * n + e;
+                if self.buf.truncated[i] {
+                    continue;
+                }
+                self.buf.next_values[i] = if self.buf.terminated[i] {
+                    0.0
+                } else if t + 1 < steps {
+                    self.buf.values[i + n]
+                } else {
+                    last_e
+                };
+            }
+        }
+        let input = GaeInput {
+            n_envs: n,
+            rewards: &self.buf.rewards,
+            values: &self.buf.values,
+            next_values: &self.buf.next_values,
+            terminated: &self.buf.terminated,
+            truncated: &self.buf.truncated,
+        };
+        gae(
+            &input,
+            self.cfg.gamma,
+            self.cfg.gae_lambda,
+            &mut self.buf.advantages,
+            &mut self.buf.returns,
+        );
+        Ok(finished)
+    }
+
+    fn step_all(&mut self, actions: &[f32], chunk: usize) {
+        let (d, a) = (self.obs_dim, self.act_dim);
+        if chunk >= self.slots.len() {
+            step_chunk(
+                &mut self.slots,
+                actions,
+                &mut self.obs_raw,
+                &mut self.final_obs,
+                &mut self.outs,
+                d,
+                a,
+            );
+            return;
+        }
+        let parts = self
+            .slots
+            .chunks_mut(chunk)
+            .zip(actions.chunks(chunk * a))
+            .zip(self.obs_raw.chunks_mut(chunk * d))
+            .zip(self.final_obs.chunks_mut(chunk * d))
+            .zip(self.outs.chunks_mut(chunk));
+        std::thread::scope(|s| {
+            let mut first = None;
+            for ((((slots, act), obs), fin), out) in parts {
+                if first.is_none() {
+                    first = Some((slots, act, obs, fin, out));
+                } else {
+                    s.spawn(move || step_chunk(slots, act, obs, fin, out, d, a));
+                }
+            }
+            if let Some((slots, act, obs, fin, out)) = first {
+                step_chunk(slots, act, obs, fin, out, d, a);
+            }
+        });
+    }
+
+    fn update(&mut self, lr: f64) -> Result<UpdateStats, PpoError> {
+        let len = self.cfg.n_steps;
+        let (d, a) = (self.obs_dim, self.act_dim);
+        let mb = self.cfg.minibatch_size;
+        let mut idx: Vec<usize> = (0..len).collect();
+        let mut sums = UpdateStats::default();
+        let mut batches = 0usize;
+        let mut obs = Vec::with_capacity(mb * d);
+        let mut act = Vec::with_capacity(mb * a);
+        let mut old_logp = Vec::with_capacity(mb);
+        let mut adv = Vec::with_capacity(mb);
+        let mut ret = Vec::with_capacity(mb);
+        'epochs: for _ in 0..self.cfg.n_epochs {
+            for i in (1..len).rev() {
+                let j = self.shuffle.random_range(0..=i);
+                idx.swap(i, j);
+            }
+            let mut epoch_kl = 0.0;
+            let mut epoch_batches = 0;
+            for batch in idx.chunks(mb) {
+                obs.clear();
+                act.clear();
+                old_logp.clear();
+                adv.clear();
+                ret.clear();
+                for &i in batch {
+                    obs.extend_from_slice(&self.buf.obs[i * d..(i + 1) * d]);
+                    act.extend_from_slice(&self.buf.actions[i * a..(i + 1) * a]);
+                    old_logp.push(self.buf.logp[i]);
+                    adv.push(self.buf.advantages[i]);
+                    ret.push(self.buf.returns[i]);
+                }
+                if self.cfg.norm_adv && batch.len() > 1 {
+                    normalize_in_place(&mut adv);
+                }
+                let minibatch = Minibatch {
+                    obs: &obs,
+                    actions: &act,
+                    old_logp: &old_logp,
+                    advantages: &adv,
+                    returns: &ret,
+                };
+                let s = self.learn(&minibatch, lr)?;
+                sums.policy_loss += s.policy_loss;
+                sums.value_loss += s.value_loss;
+                sums.approx_kl += s.approx_kl;
+                sums.clip_fraction += s.clip_fraction;
+                sums.grad_norm += s.grad_norm;
+                sums.entropy = s.entropy;
+                batches += 1;
+                epoch_kl += s.approx_kl;
+                epoch_batches += 1;
+            }
+            if let Some(kl) = self.cfg.target_kl
+                && epoch_kl / f64::from(epoch_batches) > kl
+            {
+                break 'epochs;
+            }
+        }
+        let b = batches.max(1) as f64;
+        sums.policy_loss /= b;
+        sums.value_loss /= b;
+        sums.approx_kl /= b;
+        sums.clip_fraction /= b;
+        sums.grad_norm /= b;
+        sums.explained_variance = explained_variance(&self.buf.values, &self.buf.returns);
+        Ok(sums)
+    }
+
+    /// One gradient step on a minibatch (advantages already normalised as wanted).
+    pub fn learn(&mut self, mb: &Minibatch<'_>, lr: f64) -> Result<UpdateStats, PpoError> {
+        let rows = mb.old_logp.len();
+        let (d, a) = (self.obs_dim, self.act_dim);
+        if mb.obs.len() != rows * d
+            || mb.actions.len() != rows * a
+            || mb.advantages.len() != rows
+            || mb.returns.len() != rows
+        {
+            return Err(PpoError::Config {
+                field: "minibatch".into(),
+                problem: "inconsistent lengths".into(),
+            });
+        }
+        let dev = &self.device;
+        let obs = Tensor::<2>::from_data(TensorData::new(mb.obs.to_vec(), [rows, d]), dev);
+        let act = Tensor::<2>::from_data(TensorData::new(mb.actions.to_vec(), [rows, a]), dev);
+        let old = Tensor::<1>::from_data(TensorData::new(mb.old_logp.to_vec(), [rows]), dev);
+        let adv = Tensor::<1>::from_data(TensorData::new(mb.advantages.to_vec(), [rows]), dev);
+        let ret = Tensor::<1>::from_data(TensorData::new(mb.returns.to_vec(), [rows]), dev);
+        let (logp, entropy) = self.model.log_prob_entropy(obs.clone(), act);
+        let v = self.model.value(obs);
+        let new_logp = values(logp.clone().inner());
+        let loss = ppo_loss(
+            logp,
+            old,
+            adv,
+            v,
+            ret,
+            entropy,
+            self.cfg.clip_coef,
+            self.cfg.vf_coef,
+            self.cfg.ent_coef,
+        );
+        let policy_loss = f64::from(values(loss.policy.clone().inner())[0]);
+        let value_loss = f64::from(values(loss.value.clone().inner())[0]);
+        let entropy = f64::from(values(loss.entropy.clone().inner())[0]);
+        if !(policy_loss.is_finite() && value_loss.is_finite()) {
+            return Err(PpoError::Diverged(format!(
+                "loss is not finite (policy {policy_loss}, value {value_loss})"
+            )));
+        }
+        let grads = loss.total.backward();
+        let mut grads = GradientsParams::from_grads(grads, &self.model);
+        let grad_norm = clip_grad_norm(&self.model, &mut grads, self.cfg.max_grad_norm);
+        self.model = self.optim.step(lr, self.model.clone(), grads);
+        let mut kl = 0.0;
+        let mut clipped = 0usize;
+        for (n, o) in new_logp.iter().zip(mb.old_logp) {
+            let lr_ = f64::from(n - o);
+            kl += lr_.exp_m1() - lr_;
+            if (lr_.exp() - 1.0).abs() > self.cfg.clip_coef {
+                clipped += 1;
+            }
+        }
+        Ok(UpdateStats {
+            policy_loss,
+            value_loss,
+            entropy,
+            approx_kl: kl / rows as f64,
+            clip_fraction: clipped as f64 / rows as f64,
+            grad_norm,
+            explained_variance: f64::NAN,
+        })
+    }
+
+    /// Log-probabilities of raw `actions` (row after row) at normalised observations `obs`
+    /// under the current policy.
+    pub fn log_prob(&self, obs: &[f32], actions: &[f32]) -> Vec<f32> {
+        let rows = obs.len() / self.obs_dim;
+        let net = self.model.valid();
+        let dev = self.device.clone().without_autodiff();
+        let o = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, self.obs_dim]), &dev);
+        let a = Tensor::<2>::from_data(
+            TensorData::new(actions.to_vec(), [rows, self.act_dim]),
+            &dev,
+        );
+        values(net.log_prob_entropy(o, a).0)
+    }
+
+    /// The network being trained.
+    pub fn model(&self) -> &ActorCritic {
+        &self.model
+    }
+
+    /// The current policy for acting (a copy without autodiff, with the normaliser).
+    pub fn policy(&self) -> Policy {
+        Policy::new(
+            self.model.valid(),
+            self.obs_norm.clone(),
+            self.layout.clone(),
+            self.cfg.clone(),
+            self.env_info.clone(),
+        )
+    }
+
+    /// Everything needed to act with the policy and to resume training.
+    pub fn checkpoint(&self) -> Result<Checkpoint, PpoError> {
+        let weights = self.model.valid().to_bytes()?;
+        let optimizer = self
+            .optim
+            .into_bytes()
+            .map_err(|e| PpoError::Checkpoint(format!("optimizer state: {e}")))?
+            .to_vec();
+        Ok(Checkpoint {
+            meta: CheckpointMeta {
+                format_version: FORMAT_VERSION,
+                layout: self.layout.clone(),
+                act_dim: self.act_dim,
+                config: self.cfg.clone(),
+                obs_norm: self.obs_norm.clone(),
+                reward_scaler: self.rew.clone(),
+                progress: self.progress.clone(),
+                env: self.env_info.clone(),
+            },
+            weights,
+            optimizer: Some(optimizer),
+        })
+    }
+}
+
+fn check_envs<E: PpoEnv>(
+    cfg: &PpoConfig,
+    envs: &[E],
+    layout: &LayoutInfo,
+) -> Result<(usize, usize), PpoError> {
+    if envs.len() != cfg.n_envs {
+        return Err(PpoError::Config {
+            field: "n_envs".into(),
+            problem: format!(
+                "{} environments given for n_envs = {}",
+                envs.len(),
+                cfg.n_envs
+            ),
+        });
+    }
+    let obs_dim = envs[0].obs_dim();
+    let act_dim = envs[0].act_dim();
+    if envs
+        .iter()
+        .any(|e| e.obs_dim() != obs_dim || e.act_dim() != act_dim)
+    {
+        return Err(PpoError::Env("environments differ in shape".into()));
+    }
+    if obs_dim != layout.len {
+        return Err(PpoError::Env(format!(
+            "environments give {obs_dim} observations, layout `{}` has {}",
+            layout.name, layout.len
+        )));
+    }
+    if act_dim == 0 {
+        return Err(PpoError::Env(
+            "environments have no action components".into(),
+        ));
+    }
+    Ok((obs_dim, act_dim))
+}
+
+/// One minibatch for [`Trainer::learn`], row after row.
+#[derive(Debug, Clone, Copy)]
+pub struct Minibatch<'a> {
+    /// Normalised observations `[rows * obs_dim]`.
+    pub obs: &'a [f32],
+    /// Raw (unclipped) actions `[rows * act_dim]`.
+    pub actions: &'a [f32],
+    /// Log-probabilities of the actions under the rollout policy.
+    pub old_logp: &'a [f32],
+    /// Advantages.
+    pub advantages: &'a [f32],
+    /// Value targets.
+    pub returns: &'a [f32],
+}
+
+/// What an update measured (means over its minibatches).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UpdateStats {
+    /// Clipped-surrogate loss.
+    pub policy_loss: f64,
+    /// Value loss.
+    pub value_loss: f64,
+    /// Policy entropy.
+    pub entropy: f64,
+    /// Approximate KL divergence, `mean((r - 1) - ln r)`.
+    pub approx_kl: f64,
+    /// Fraction of clipped ratios.
+    pub clip_fraction: f64,
+    /// Global gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Explained variance of the returns by the values (NaN for one minibatch).
+    pub explained_variance: f64,
+}
+
+fn normalize_in_place(x: &mut [f32]) {
+    let n = x.len() as f64;
+    let mean = x.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+    // Unbiased, as torch's `std()` used by SB3 and CleanRL.
+    let var = x
+        .iter()
+        .map(|&v| (f64::from(v) - mean).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
+    let std = var.sqrt() + 1e-8;
+    for v in x.iter_mut() {
+        *v = ((f64::from(*v) - mean) / std) as f32;
+    }
+}
+
+/// `1 - Var(returns - values) / Var(returns)`.
+pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
+    let n = returns.len() as f64;
+    let mean = |it: &mut dyn Iterator<Item = f64>| it.sum::<f64>() / n;
+    let mr = mean(&mut returns.iter().map(|&r| f64::from(r)));
+    let vr = mean(&mut returns.iter().map(|&r| (f64::from(r) - mr).powi(2)));
+    let diff: Vec<f64> = returns
+        .iter()
+        .zip(values)
+        .map(|(&r, &v)| f64::from(r) - f64::from(v))
+        .collect();
+    let md = diff.iter().sum::<f64>() / n;
+    let vd = diff.iter().map(|x| (x - md).powi(2)).sum::<f64>() / n;
+    if vr == 0.0 { f64::NAN } else { 1.0 - vd / vr }
+}
+
+impl ActorCritic {
+    /// The weights as burnpack bytes.
+    pub fn to_bytes(self) -> Result<Vec<u8>, PpoError> {
+        let bytes = self
+            .into_record()
+            .into_bytes()
+            .map_err(|e| PpoError::Checkpoint(format!("weights: {e}")))?;
+        Ok(bytes.to_vec())
+    }
+
+    /// This network with the weights read from burnpack `bytes` (shapes must match).
+    pub fn load_bytes(self, bytes: Vec<u8>) -> Result<ActorCritic, PpoError> {
+        let record = burn::store::ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
+            .map_err(|e| PpoError::Checkpoint(format!("weights: {e}")))?;
+        self.try_load_record(record)
+            .map_err(|e| PpoError::Checkpoint(format!("weights: {e}")))
+    }
+}

@@ -1,0 +1,442 @@
+//! Training behaviour: PPO learns the point-mass task, a flipped gradient would not,
+//! checkpoints round-trip bit for bit and refuse the wrong layout or version, and a seed
+//! fixes the learning curve.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use crane_core::{Action, Controller, Scenario, Task};
+use crane_ppo::{
+    Checkpoint, CraneEnv, LayoutInfo, ObsLayout, PointMass, Policy, PpoConfig, PpoController,
+    PpoEnv, PpoError, Trainer, env_info,
+};
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("crane-ppo-test-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn point_layout() -> LayoutInfo {
+    LayoutInfo {
+        name: "point_mass".into(),
+        len: 4,
+    }
+}
+
+fn toy_config(seed: u64, threads: usize) -> PpoConfig {
+    PpoConfig {
+        seed,
+        n_envs: 8,
+        n_steps: 1024,
+        n_epochs: 10,
+        minibatch_size: 64,
+        threads,
+        ..PpoConfig::default()
+    }
+}
+
+fn toy_trainer(cfg: PpoConfig) -> Trainer<PointMass> {
+    let envs = vec![PointMass::default(); cfg.n_envs];
+    Trainer::new(cfg, envs, point_layout(), toml::Table::new()).unwrap()
+}
+
+/// Deterministic success rate of `policy` on 100 seeded point-mass episodes.
+fn eval_success(policy: &mut Policy) -> f64 {
+    let mut wins = 0;
+    for seed in 0..100u64 {
+        let mut env = PointMass::default();
+        let mut obs = [0.0f32; 4];
+        env.reset(1_000_000 + seed, &mut obs);
+        loop {
+            let a = policy.act(&obs).unwrap();
+            let st = env.step(&a, &mut obs);
+            if st.ended() {
+                wins += usize::from(st.success);
+                break;
+            }
+        }
+    }
+    wins as f64 / 100.0
+}
+
+/// The same 100 episodes under uniformly random actions, for comparison.
+fn random_success() -> f64 {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut wins = 0;
+    for seed in 0..100u64 {
+        let mut env = PointMass::default();
+        let mut obs = [0.0f32; 4];
+        env.reset(1_000_000 + seed, &mut obs);
+        loop {
+            let a = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+            let st = env.step(&a, &mut obs);
+            if st.ended() {
+                wins += usize::from(st.success);
+                break;
+            }
+        }
+    }
+    wins as f64 / 100.0
+}
+
+/// 40 iterations of 1024 steps (41k steps): the deterministic policy reaches at least
+/// 90 % of 100 held-out targets, where random actions reach under 20 %.
+#[test]
+fn ppo_learns_the_point_mass_task() {
+    let mut t = toy_trainer(toy_config(1, 2));
+    let mut first = None;
+    let mut last = None;
+    for _ in 0..40 {
+        let it = t.iterate(40 * 1024).unwrap();
+        if first.is_none() && it.mean_return.is_finite() {
+            first = Some(it.mean_return);
+        }
+        last = Some(it);
+    }
+    let last = last.unwrap();
+    let rnd = random_success();
+    let learned = eval_success(&mut t.policy());
+    assert!(rnd < 0.2, "random actions succeed {rnd}");
+    assert!(learned >= 0.9, "learned policy succeeds only {learned}");
+    assert!(last.mean_return > first.unwrap(), "return did not improve");
+    assert!(
+        last.success_rate > 0.8,
+        "training success {}",
+        last.success_rate
+    );
+}
+
+/// One gradient step on a minibatch where action A has a positive advantage and action B
+/// a negative one must raise log p(A) and lower log p(B); a flipped sign does the opposite.
+#[test]
+fn an_update_moves_probability_towards_positive_advantages() {
+    let mut t = toy_trainer(toy_config(2, 1));
+    let obs = [0.3f32, -0.2, 0.5, 0.1].repeat(2);
+    let acts = [0.6f32, 0.4, -0.6, -0.4];
+    let old = t.log_prob(&obs, &acts);
+    for _ in 0..5 {
+        let mb = crane_ppo::Minibatch {
+            obs: &obs,
+            actions: &acts,
+            old_logp: &old,
+            advantages: &[1.0, -1.0],
+            returns: &[0.0, 0.0],
+        };
+        t.learn(&mb, 1e-3).unwrap();
+    }
+    let new = t.log_prob(&obs, &acts);
+    assert!(new[0] > old[0] + 1e-3, "log p(A) {} -> {}", old[0], new[0]);
+    assert!(new[1] < old[1] - 1e-3, "log p(B) {} -> {}", old[1], new[1]);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_learning_curve_and_weights() {
+    let run = |threads: usize| {
+        let mut t = toy_trainer(PpoConfig {
+            n_steps: 512,
+            ..toy_config(3, threads)
+        });
+        let curve: Vec<(u64, u64, u64, u64)> = (0..5)
+            .map(|_| {
+                let it = t.iterate(5 * 512).unwrap();
+                (
+                    it.steps_done,
+                    it.mean_return.to_bits(),
+                    it.success_rate.to_bits(),
+                    it.policy_loss.to_bits(),
+                )
+            })
+            .collect();
+        let w: Vec<u32> = t.model().parameters().iter().map(|x| x.to_bits()).collect();
+        (curve, w)
+    };
+    let (a, wa) = run(1);
+    let (b, wb) = run(1);
+    assert_eq!(a, b);
+    assert!(wa == wb, "weights differ between two single-threaded runs");
+    // Environments are stepped on threads but every draw is per environment: the thread
+    // count does not change the run.
+    let (c, wc) = run(2);
+    assert_eq!(a, c);
+    assert!(wa == wc, "weights differ between 1 and 2 threads");
+    // Another seed gives another run.
+    let mut t = toy_trainer(PpoConfig {
+        n_steps: 512,
+        ..toy_config(4, 1)
+    });
+    let it = t.iterate(512).unwrap();
+    assert_ne!(it.policy_loss.to_bits(), a[0].3);
+}
+
+#[test]
+fn save_and_load_give_bit_identical_actions() {
+    let mut t = toy_trainer(toy_config(5, 2));
+    for _ in 0..3 {
+        t.iterate(3 * 1024).unwrap();
+    }
+    let dir = tmp("roundtrip");
+    let path = dir.join("m.ppo");
+    t.checkpoint().unwrap().save(&path).unwrap();
+    let mut live = t.policy();
+    let mut loaded = Policy::load(&path, Some(&point_layout())).unwrap();
+    assert_eq!(loaded.obs_norm(), live.obs_norm());
+    assert_eq!(loaded.config(), live.config());
+    let obs: Vec<f32> = (0..64)
+        .map(|i| ((i * 37) % 23) as f32 / 11.5 - 1.0)
+        .collect();
+    let a = live.act(&obs).unwrap();
+    let b = loaded.act(&obs).unwrap();
+    assert_eq!(a.len(), 32);
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+        "{a:?} vs {b:?}"
+    );
+    // The policy-only checkpoint acts the same too.
+    let p2 = dir.join("policy.ppo");
+    live.to_checkpoint(Default::default())
+        .unwrap()
+        .save(&p2)
+        .unwrap();
+    let c = Policy::load(&p2, None).unwrap().act(&obs).unwrap();
+    assert!(a.iter().zip(&c).all(|(x, y)| x.to_bits() == y.to_bits()));
+    // Resuming continues from the saved state.
+    let ckpt = Checkpoint::load(&path).unwrap();
+    let mut r = Trainer::resume(ckpt, vec![PointMass::default(); 8]).unwrap();
+    assert_eq!(r.steps_done(), 3 * 1024);
+    let mut rp = r.policy();
+    let d = rp.act(&obs).unwrap();
+    assert!(a.iter().zip(&d).all(|(x, y)| x.to_bits() == y.to_bits()));
+    r.iterate(4 * 1024).unwrap();
+    assert_eq!(r.steps_done(), 4 * 1024);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_checkpoint_of_another_layout_or_version_is_refused() {
+    let t = toy_trainer(toy_config(6, 1));
+    let dir = tmp("refuse");
+    let path = dir.join("m.ppo");
+    let ckpt = t.checkpoint().unwrap();
+    ckpt.save(&path).unwrap();
+
+    let other = LayoutInfo {
+        name: "extended".into(),
+        len: 54,
+    };
+    let e = Policy::load(&path, Some(&other)).unwrap_err();
+    assert!(matches!(e, PpoError::LayoutMismatch { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("point_mass (4 values)") && msg.contains("extended (54 values)"),
+        "{msg}"
+    );
+
+    let mut old = ckpt.clone();
+    old.meta.format_version = 99;
+    let vpath = dir.join("v99.ppo");
+    old.save(&vpath).unwrap();
+    let e = Policy::load(&vpath, None).unwrap_err();
+    assert!(
+        matches!(e, PpoError::FormatVersion { found: 99, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("format version 99"), "{e}");
+
+    let junk = dir.join("junk.ppo");
+    std::fs::write(&junk, b"not a checkpoint at all").unwrap();
+    let e = Policy::load(&junk, None).unwrap_err();
+    assert!(e.to_string().contains("not a crane-ppo checkpoint"), "{e}");
+
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes.truncate(bytes.len() - 10);
+    let cut = dir.join("cut.ppo");
+    std::fs::write(&cut, &bytes).unwrap();
+    let e = Policy::load(&cut, None).unwrap_err();
+    assert!(e.to_string().contains("truncated"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The crane environment through both layouts, and a policy as a `Controller`.
+#[test]
+fn the_crane_env_and_controller_work_together() {
+    let s = Arc::new(Scenario::by_name("loading_free").unwrap());
+    assert_eq!(ObsLayout::Paper.len(&s), 10);
+    let ext = ObsLayout::Extended.len(&s);
+    assert_eq!(ext, 17 + s.lidar.directions().len());
+    let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Extended).unwrap();
+    let mut obs = vec![0.0; ext];
+    env.reset(11, &mut obs);
+    let st = env.step(&[0.0, 0.0, 1.0], &mut obs);
+    assert!(st.reward.is_finite() && !st.ended());
+    assert!(obs.iter().all(|x| x.is_finite()));
+    assert_eq!(obs[9], 1.0, "step count");
+
+    let cfg = PpoConfig {
+        n_envs: 1,
+        n_steps: 64,
+        minibatch_size: 32,
+        n_epochs: 1,
+        threads: 1,
+        ..PpoConfig::default()
+    };
+    let envs = CraneEnv::many(&s, ObsLayout::Paper, 1).unwrap();
+    let mut t = Trainer::new(
+        cfg,
+        envs,
+        ObsLayout::Paper.info(&s),
+        env_info(&s, ObsLayout::Paper),
+    )
+    .unwrap();
+    t.iterate(64).unwrap();
+    let dir = tmp("crane");
+    let path = dir.join("m.ppo");
+    t.policy()
+        .to_checkpoint(Default::default())
+        .unwrap()
+        .save(&path)
+        .unwrap();
+    let mut c = PpoController::load(&path).unwrap();
+    assert_eq!(c.layout(), ObsLayout::Paper);
+    let task = Task::sample(Arc::clone(&s), 3);
+    c.reset(&task, None).unwrap();
+    let mut sim = crane_sim::Env::new(task.clone(), crane_sim::SimConfig::default()).unwrap();
+    let o = sim.observe();
+    let a1 = c.act(&o);
+    let a2 = c.act(&o);
+    assert_eq!(a1, a2, "acting is deterministic");
+    let Action::TipDelta(d) = a1 else {
+        panic!("expected a tip increment")
+    };
+    let m = s.limits.max_tip_step_m;
+    assert!(d.x.abs() <= m && d.y.abs() <= m && d.z.abs() <= m);
+    assert_eq!(c.stats().decisions, 2);
+    assert_eq!(c.stats().fallbacks, 0);
+    // The checkpoint's env description names the scenario and the reward.
+    let info = c.policy().env_info();
+    assert_eq!(
+        info.get("scenario").and_then(|v| v.as_str()),
+        Some("loading_free")
+    );
+    assert!(info.contains_key("p5"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `[planners.ppo.curriculum]` is read and checked, and a stage's tolerance applies from
+/// the next episode on.
+#[test]
+fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
+    use crane_ppo::{Curriculum, PpoScenarioConfig};
+    let mut s = Scenario::by_name("loading_free").unwrap();
+    assert_eq!(
+        PpoScenarioConfig::from_scenario(&s).unwrap().curriculum,
+        None
+    );
+    let table: toml::Table =
+        "init_log_std = -1.0\nanneal_lr = true\n[curriculum]\nreach_tol_m = [2.0, 1.0]\nadvance_success = 0.6\n"
+            .parse()
+            .unwrap();
+    s.planners.insert("ppo".into(), table.into());
+    let pc = PpoScenarioConfig::from_scenario(&s).unwrap();
+    assert_eq!(pc.init_log_std, Some(-1.0));
+    assert_eq!(pc.anneal_lr, Some(true));
+    let c = pc.curriculum.unwrap();
+    assert_eq!(
+        c,
+        Curriculum {
+            reach_tol_m: vec![2.0, 1.0],
+            advance_success: 0.6,
+            min_episodes: 100,
+        }
+    );
+    assert_eq!(c.tol(1, &s), 1.0);
+    assert_eq!(c.tol(2, &s), s.limits.reach_tol_m);
+    let rising: toml::Table = "[curriculum]\nreach_tol_m = [1.0, 2.0]\n".parse().unwrap();
+    s.planners.insert("ppo".into(), rising.into());
+    let e = PpoScenarioConfig::from_scenario(&s)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("reach_tol_m") && e.contains("decrease"), "{e}");
+    let typo: toml::Table = "[curriculum]\nreach_tol = [1.0]\n".parse().unwrap();
+    s.planners.insert("ppo".into(), typo.into());
+    assert!(PpoScenarioConfig::from_scenario(&s).is_err());
+
+    let s = Arc::new(Scenario::by_name("loading_free").unwrap());
+    let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
+    let mut obs = [0.0f32; 10];
+    env.reset(1, &mut obs);
+    env.set_reach_tol(1.5);
+    assert_eq!(
+        env.reach_tol(),
+        s.limits.reach_tol_m,
+        "not before the next episode"
+    );
+    env.reset(2, &mut obs);
+    assert_eq!(env.reach_tol(), 1.5);
+}
+
+/// `train-ppo`'s code path end to end on a tiny run: the output files, the refusal to
+/// overwrite a model, and a resume that continues the step count and the curve.
+#[test]
+fn the_command_line_writes_its_outputs_and_resumes() {
+    use clap::Parser;
+    use crane_ppo::cli::{Args, run};
+    let dir = tmp("cli");
+    let out = dir.join("run");
+    let base = [
+        "train-ppo",
+        "--scenario",
+        "loading_free",
+        "--n-envs",
+        "2",
+        "--n-steps",
+        "64",
+        "--minibatch-size",
+        "32",
+        "--n-epochs",
+        "1",
+        "--checkpoint-every",
+        "128",
+        "--quiet",
+        "--out",
+    ];
+    let mut argv: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+    argv.push(out.display().to_string());
+    let mut first = argv.clone();
+    first.extend(["--steps".into(), "128".into()]);
+    let args = Args::try_parse_from(&first).unwrap();
+    assert_eq!(args.layout, ObsLayout::Paper);
+    let sum = run(&args, None).unwrap();
+    assert_eq!(sum.steps, 128);
+    assert!(sum.steps_per_s > 0.0);
+    for f in [
+        "model.ppo",
+        "learning_curve.csv",
+        "run.toml",
+        "checkpoints/step_128.ppo",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let e = run(&args, None).unwrap_err().to_string();
+    assert!(e.contains("already holds a model"), "{e}");
+
+    let mut resume = argv.clone();
+    resume.extend([
+        "--steps".into(),
+        "192".into(),
+        "--resume".into(),
+        out.join("checkpoints/step_128.ppo").display().to_string(),
+    ]);
+    let sum = run(&Args::try_parse_from(&resume).unwrap(), None).unwrap();
+    assert_eq!(sum.steps, 64);
+    let m = Checkpoint::load(&out.join("model.ppo")).unwrap();
+    assert_eq!(m.meta.progress.steps_done, 192);
+    // A paper-layout checkpoint is refused for an extended-layout run.
+    let mut wrong = resume.clone();
+    wrong.extend(["--layout".into(), "extended".into()]);
+    let e = run(&Args::try_parse_from(&wrong).unwrap(), None).unwrap_err();
+    assert!(matches!(e, PpoError::LayoutMismatch { .. }), "{e}");
+    assert!(Args::try_parse_from(["train-ppo", "--scenario", "x", "--layout", "bogus"]).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
