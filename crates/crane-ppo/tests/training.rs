@@ -329,6 +329,14 @@ fn the_crane_env_and_controller_work_together() {
 fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
     use crane_ppo::{Curriculum, PpoScenarioConfig};
     let mut s = Scenario::by_name("loading_free").unwrap();
+    // The shipped training scene carries the chosen curriculum; without the table none.
+    assert!(
+        PpoScenarioConfig::from_scenario(&s)
+            .unwrap()
+            .curriculum
+            .is_some()
+    );
+    s.planners.remove("ppo");
     assert_eq!(
         PpoScenarioConfig::from_scenario(&s).unwrap().curriculum,
         None
