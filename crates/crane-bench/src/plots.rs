@@ -7,6 +7,7 @@ use std::sync::Once;
 
 use crane_core::{Scenario, SceneKind};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::metrics::{EpisodeRecord, Summary, quartiles};
@@ -86,22 +87,13 @@ fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
 pub fn success<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Summary]) -> PlotResult {
     let scenarios = unique(s.iter().map(|x| x.scenario.as_str()));
     let planners = unique(s.iter().map(|x| x.planner.as_str()));
-    let groups = scenarios.len() as f64;
-    let mut chart = ChartBuilder::on(area)
-        .caption("Success rate (95 % Wilson interval)", ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..groups, 0.0..1.3)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(scenarios.len().max(1) * 2 + 1)
-        .x_label_formatter(&|x| group_label(&scenarios, *x))
-        .y_desc("success rate")
-        .draw()
-        .map_err(err)?;
+    let mut chart = grouped_chart(
+        area,
+        "Success rate (95 % Wilson interval)",
+        &scenarios,
+        1.3,
+        "success rate",
+    )?;
     let width = 0.8 / planners.len().max(1) as f64;
     for (pi, p) in planners.iter().enumerate() {
         let c = colour(pi);
@@ -146,6 +138,33 @@ fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
         .map_err(err)
 }
 
+/// A chart with one unit-wide group per scenario on the x axis, labelled at the
+/// groups' centres, and `0..ymax` on the y axis.
+fn grouped_chart<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    scenarios: &[&str],
+    ymax: f64,
+    y_desc: &str,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..scenarios.len().max(1) as f64, 0.0..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(scenarios.len().max(1) * 2 + 1)
+        .x_label_formatter(&|x| group_label(scenarios, *x))
+        .y_desc(y_desc)
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 /// The scenario name at the centre of its group on the x axis (groups are unit wide).
 fn group_label(scenarios: &[&str], x: f64) -> String {
     let i = x.floor() as usize;
@@ -179,21 +198,7 @@ pub fn boxes<DB: DrawingBackend>(
     let planners = unique(records.iter().map(|r| r.planner.as_str()));
     let ok: Vec<&EpisodeRecord> = records.iter().filter(|r| r.success()).collect();
     let ymax = ok.iter().map(|r| metric(r)).fold(0.0, f64::max).max(1e-3) * 1.1;
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..scenarios.len().max(1) as f64, 0.0..ymax)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(scenarios.len().max(1) * 2 + 1)
-        .x_label_formatter(&|x| group_label(&scenarios, *x))
-        .y_desc(y_desc)
-        .draw()
-        .map_err(err)?;
+    let mut chart = grouped_chart(area, title, &scenarios, ymax, y_desc)?;
     let width = 0.8 / planners.len().max(1) as f64;
     for (pi, p) in planners.iter().enumerate() {
         let c = colour(pi);
