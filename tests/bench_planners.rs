@@ -297,8 +297,11 @@ fn list_prints_one_line_per_scenario_and_planner() {
     for name in [
         "loading_free",
         "loading_lidar",
+        "loading_tripods",
         "loading_fence",
         "unloading_free",
+        "unloading_lidar",
+        "unloading_tripods",
         "unloading_fence",
     ] {
         assert_eq!(

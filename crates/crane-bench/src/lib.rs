@@ -23,6 +23,7 @@
 pub mod cli;
 pub mod metrics;
 pub mod output;
+pub mod paper;
 pub mod plots;
 pub mod registry;
 pub mod run;

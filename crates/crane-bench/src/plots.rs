@@ -451,3 +451,66 @@ pub fn paths<DB: DrawingBackend>(
         .legend(|(x, y)| Circle::new((x + 6, y), 4, BLACK.filled()));
     legend(&mut chart, SeriesLabelPosition::UpperLeft)
 }
+
+/// One learning curve: a label and (steps, value) points.
+pub type Curve = (String, Vec<(f64, f64)>);
+
+/// Learning curves (the paper's Figure 3): one line per training run, value against
+/// environment steps. Runs that share a label prefix before `" seed"` share a colour.
+pub fn learning_curves<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    curves: &[Curve],
+    title: &str,
+    y_desc: &str,
+) -> PlotResult {
+    let pts = curves.iter().flat_map(|(_, c)| c.iter());
+    let (mut x1, mut y0, mut y1) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in pts {
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if !(y0.is_finite() && y1.is_finite()) {
+        (y0, y1) = (0.0, 1.0);
+    }
+    let pad = ((y1 - y0) * 0.05).max(1e-3);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("environment steps")
+        .y_desc(y_desc)
+        .x_label_formatter(&|x| format!("{:.0}k", x / 1e3))
+        .draw()
+        .map_err(err)?;
+    let groups = unique(
+        curves
+            .iter()
+            .map(|(l, _)| l.split(" seed").next().unwrap_or(l)),
+    );
+    for (label, pts) in curves {
+        let g = label.split(" seed").next().unwrap_or(label);
+        let gi = groups.iter().position(|x| *x == g).unwrap_or(0);
+        let c = colour(gi);
+        let main = !label.contains(" seed") || label.ends_with(" seed 0");
+        let style = if main {
+            c.stroke_width(2)
+        } else {
+            c.mix(0.35).stroke_width(1)
+        };
+        let s = chart
+            .draw_series(LineSeries::new(pts.iter().copied(), style))
+            .map_err(err)?;
+        if main {
+            s.label(label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2))
+            });
+        }
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerRight)
+}

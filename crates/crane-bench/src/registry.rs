@@ -74,6 +74,64 @@ fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, String), String> {
     Ok((Box::new(p), desc))
 }
 
+/// Where the trained PPO models live: `$CRANE_MODELS` if set, else the workspace's
+/// `results/models` (`<dir>/<model>/model.ppo`).
+pub fn models_dir() -> std::path::PathBuf {
+    match std::env::var_os("CRANE_MODELS") {
+        Some(d) => d.into(),
+        None => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/models"),
+    }
+}
+
+/// The model file of the registered PPO model `model` (`model1`, `model2`, `extended`).
+pub fn model_path(model: &str) -> std::path::PathBuf {
+    models_dir().join(model).join("model.ppo")
+}
+
+fn model_available(model: &str) -> Result<(), String> {
+    let p = model_path(model);
+    if p.is_file() {
+        Ok(())
+    } else {
+        Err(format!(
+            "no model file {} (train it with the command in README.md, or set CRANE_MODELS)",
+            p.display()
+        ))
+    }
+}
+
+fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, String> {
+    let path = model_path(model);
+    let c = crane_ppo::PpoController::load(&path).map_err(|e| e.to_string())?;
+    let trained_on = c
+        .policy()
+        .env_info()
+        .get("scenarios")
+        .or_else(|| c.policy().env_info().get("scenario"))
+        .map(ToString::to_string)
+        .unwrap_or_default();
+    let want = c.layout().len(s);
+    if want != c.policy().layout().len {
+        return Err(format!(
+            "{} reads {} values of layout `{}`; scenario `{}` gives {want}",
+            path.display(),
+            c.policy().layout().len,
+            c.layout().name(),
+            s.name
+        ));
+    }
+    Ok(PlannerPair {
+        planner: None,
+        budget: Budget::default(),
+        config: format!(
+            "ppo: {}, layout {}, trained on {trained_on}",
+            path.display(),
+            c.layout().name()
+        ),
+        controller: Box::new(c),
+    })
+}
+
 /// Builds a controller and describes its resolved configuration.
 type ControllerCtor = fn(&Scenario) -> Result<(Box<dyn Controller>, String), String>;
 
@@ -133,6 +191,70 @@ impl Registry {
                     "rrt-mpc",
                     "RRT* lift path tracked by the swing-suppression MPC",
                     |s| pair(true, mpc, s),
+                ),
+                PlannerEntry {
+                    name: "ppo-model1",
+                    description: "PPO policy #1 (paper states), trained with the desk and scanners",
+                    build: |s| ppo("model1", s),
+                    available: || model_available("model1"),
+                },
+                PlannerEntry {
+                    name: "ppo-model2",
+                    description: "PPO policy #2 (paper states), trained without obstacles",
+                    build: |s| ppo("model2", s),
+                    available: || model_available("model2"),
+                },
+                PlannerEntry {
+                    name: "ppo-extended",
+                    description: "PPO policy, extended states (swing components, lidar ranges)",
+                    build: |s| ppo("extended", s),
+                    available: || model_available("extended"),
+                },
+            ],
+        }
+    }
+
+    /// The PPO models trained with the other seeds (`results/models/<model>_seed<k>`),
+    /// named `ppo-model1-seed1`, ...: `paper-table3` reports their range; they are not
+    /// in [`Self::builtin`], so `bench-planners` runs only the registered models.
+    pub fn seed_variants() -> Registry {
+        let e = |name, build: Constructor, available| PlannerEntry {
+            name,
+            description: "PPO model trained with another seed",
+            build,
+            available,
+        };
+        Registry {
+            entries: vec![
+                e(
+                    "ppo-model1-seed1",
+                    |s| ppo("model1_seed1", s),
+                    || model_available("model1_seed1"),
+                ),
+                e(
+                    "ppo-model1-seed2",
+                    |s| ppo("model1_seed2", s),
+                    || model_available("model1_seed2"),
+                ),
+                e(
+                    "ppo-model2-seed1",
+                    |s| ppo("model2_seed1", s),
+                    || model_available("model2_seed1"),
+                ),
+                e(
+                    "ppo-model2-seed2",
+                    |s| ppo("model2_seed2", s),
+                    || model_available("model2_seed2"),
+                ),
+                e(
+                    "ppo-extended-seed1",
+                    |s| ppo("extended_seed1", s),
+                    || model_available("extended_seed1"),
+                ),
+                e(
+                    "ppo-extended-seed2",
+                    |s| ppo("extended_seed2", s),
+                    || model_available("extended_seed2"),
                 ),
             ],
         }

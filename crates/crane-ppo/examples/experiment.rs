@@ -12,9 +12,9 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use clap::Parser;
-use crane_core::{Controller, Task};
+use crane_core::{Controller, Scenario, Task};
 use crane_ppo::PpoController;
-use crane_ppo::cli::{Args, load_scenario, run};
+use crane_ppo::cli::{Args, load_scenarios, run};
 use crane_sim::{Env, RunOptions, SimConfig, run_task};
 
 #[derive(Debug, Parser)]
@@ -48,6 +48,17 @@ struct Exp {
     /// Print each validation episode (outcome, payload at the end, highest payload z).
     #[arg(long)]
     verbose_eval: bool,
+    /// Only validate every checkpoint in `<out>/checkpoints` (as `train-ppo` does to choose
+    /// its model) and print the table.
+    #[arg(long)]
+    select_only: bool,
+    /// Train with a constant learning rate (drops the scenarios' `anneal_lr`).
+    #[arg(long)]
+    constant_lr: bool,
+    /// Validate on these scenarios instead of the training ones (validation seeds, not
+    /// the scenarios' evaluation seeds).
+    #[arg(long, value_delimiter = ',')]
+    eval_scenario: Vec<String>,
     /// Evaluate this checkpoint instead of `<out>/model.ppo`.
     #[arg(long)]
     model: Option<std::path::PathBuf>,
@@ -55,37 +66,53 @@ struct Exp {
 
 fn main() -> ExitCode {
     let exp = Exp::parse();
-    let mut s = match load_scenario(&exp.train.scenario) {
+    let mut mix = match load_scenarios(&exp.train.scenario) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
             return ExitCode::FAILURE;
         }
     };
-    if let Some(v) = exp.p1 {
-        s.reward.p1 = v;
+    for s in &mut mix {
+        if let Some(v) = exp.p1 {
+            s.reward.p1 = v;
+        }
+        if let Some(v) = exp.p2 {
+            s.reward.p2 = v;
+        }
+        if let Some(v) = exp.p3 {
+            s.reward.p3 = v;
+        }
+        if let Some(v) = exp.p4 {
+            s.reward.p4 = v;
+        }
+        if let Some(v) = exp.p5 {
+            s.reward.p5 = v;
+        }
+        if let Some(v) = exp.max_steps {
+            s.limits.max_steps = v;
+        }
+        if exp.constant_lr
+            && let Some(toml::Value::Table(t)) = s.planners.get_mut("ppo")
+        {
+            t.remove("anneal_lr");
+        }
+        eprintln!(
+            "scenario {}: p = ({}, {}, {}, {}, {}), N_step {}",
+            s.name,
+            s.reward.p1,
+            s.reward.p2,
+            s.reward.p3,
+            s.reward.p4,
+            s.reward.p5,
+            s.limits.max_steps
+        );
     }
-    if let Some(v) = exp.p2 {
-        s.reward.p2 = v;
+    if exp.select_only {
+        return select_table(&exp, &mix);
     }
-    if let Some(v) = exp.p3 {
-        s.reward.p3 = v;
-    }
-    if let Some(v) = exp.p4 {
-        s.reward.p4 = v;
-    }
-    if let Some(v) = exp.p5 {
-        s.reward.p5 = v;
-    }
-    if let Some(v) = exp.max_steps {
-        s.limits.max_steps = v;
-    }
-    eprintln!(
-        "scenario {}: p = ({}, {}, {}, {}, {}), N_step {}",
-        s.name, s.reward.p1, s.reward.p2, s.reward.p3, s.reward.p4, s.reward.p5, s.limits.max_steps
-    );
     if !exp.eval_only {
-        match run(&exp.train, Some(s.clone())) {
+        match run(&exp.train, Some(mix.clone())) {
             Ok(sum) => {
                 println!("train_steps_per_s {:.1}", sum.steps_per_s);
                 println!(
@@ -119,14 +146,28 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let s = Arc::new(s);
-    let mut env = match Env::new(Task::sample(Arc::clone(&s), 0), SimConfig::default()) {
-        Ok(e) => e,
-        Err(e) => {
+    if !exp.eval_scenario.is_empty() {
+        mix = match load_scenarios(&exp.eval_scenario) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("{e}");
+                return ExitCode::FAILURE;
+            }
+        };
+    }
+    for s in mix {
+        if let Err(e) = validate(&exp, &mut ctrl, Arc::new(s)) {
             eprintln!("{e}");
             return ExitCode::FAILURE;
         }
-    };
+    }
+    ExitCode::SUCCESS
+}
+
+/// Runs the deterministic policy on `exp.eval_episodes` validation targets of `s`.
+fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(), String> {
+    let mut env = Env::new(Task::sample(Arc::clone(&s), 0), SimConfig::default())
+        .map_err(|e| e.to_string())?;
     let mut outcomes: BTreeMap<String, u32> = BTreeMap::new();
     let mut times = Vec::new();
     let mut swings = Vec::new();
@@ -139,7 +180,7 @@ fn main() -> ExitCode {
             trace: exp.verbose_eval,
             ..RunOptions::default()
         };
-        let r = run_task(&mut env, &mut ctrl as &mut dyn Controller, task, None, opts);
+        let r = run_task(&mut env, ctrl as &mut dyn Controller, task, None, opts);
         if exp.verbose_eval
             && let Some(last) = r.trace.last()
         {
@@ -171,11 +212,48 @@ fn main() -> ExitCode {
         errors.last().copied().unwrap_or(f64::NAN)
     );
     println!(
-        "validation success {ok}/{} = {:.3}; median time {:.1} s, median max swing {:.1} deg; outcomes {outcomes:?}",
+        "{}: validation success {ok}/{} = {:.3}; median time {:.1} s, median max swing {:.1} deg; outcomes {outcomes:?}",
+        s.name,
         exp.eval_episodes,
         ok as f64 / f64::from(exp.eval_episodes),
         median(&mut times),
         median(&mut swings)
     );
-    ExitCode::SUCCESS
+    Ok(())
+}
+
+/// Validates every checkpoint of `<out>/checkpoints` on the training scenes.
+fn select_table(exp: &Exp, mix: &[Scenario]) -> ExitCode {
+    let dir = exp.train.out.join("checkpoints");
+    let mut paths: Vec<std::path::PathBuf> = match std::fs::read_dir(&dir) {
+        Ok(d) => d.flatten().map(|e| e.path()).collect(),
+        Err(e) => {
+            eprintln!("{}: {e}", dir.display());
+            return ExitCode::FAILURE;
+        }
+    };
+    paths.sort_by_key(|p| {
+        p.file_stem()
+            .and_then(|s| s.to_str()?.strip_prefix("step_")?.parse::<u64>().ok())
+            .unwrap_or(0)
+    });
+    let scenes: Vec<Arc<Scenario>> = mix.iter().cloned().map(Arc::new).collect();
+    match crane_ppo::select::select(&paths, &scenes, exp.eval_episodes, exp.train.threads) {
+        Ok((cands, best)) => {
+            for (i, c) in cands.iter().enumerate() {
+                println!(
+                    "{:>8} {:?} mean {:.3}{}",
+                    c.steps,
+                    c.validation.success,
+                    c.validation.mean(),
+                    if i == best { "  <- best" } else { "" }
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::FAILURE
+        }
+    }
 }

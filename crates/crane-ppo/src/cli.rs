@@ -19,8 +19,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::checkpoint::{Checkpoint, write_atomic};
 use crate::config::PpoConfig;
-use crate::crane::{CraneEnv, Curriculum, ObsLayout, PpoScenarioConfig, env_info};
+use crate::crane::{CraneEnv, Curriculum, ObsLayout, PpoScenarioConfig, mix_info, mix_len};
 use crate::curve::{CurveRow, LearningCurve};
+use crate::select::{VALIDATION_SEED, select};
 use crate::trainer::Trainer;
 use crate::{PpoError, Progress};
 
@@ -29,8 +30,10 @@ use crate::{PpoError, Progress};
 #[command(name = "train-ppo", version, about)]
 pub struct Args {
     /// Scenario: a shipped set name (`loading_lidar`, `loading_free`, ...) or a TOML path.
-    #[arg(long)]
-    pub scenario: String,
+    /// Several, comma-separated or repeated, train on a mix: each episode draws one of
+    /// them; the first one's `[planners.ppo]` settings apply.
+    #[arg(long, required = true, value_delimiter = ',')]
+    pub scenario: Vec<String>,
     /// Environment steps to train for in total (a resumed run counts the steps done).
     #[arg(long, default_value_t = 1_000_000)]
     pub steps: u64,
@@ -53,8 +56,14 @@ pub struct Args {
     #[arg(long)]
     pub force: bool,
     /// Steps between checkpoints.
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = 50_000)]
     pub checkpoint_every: u64,
+    /// Validation targets per training scene for choosing the model: every checkpoint's
+    /// deterministic policy runs on this many targets drawn with validation seeds (not
+    /// the scenes' evaluation seeds) and the best becomes `model.ppo`; 0 keeps the
+    /// final policy.
+    #[arg(long, default_value_t = 50)]
+    pub validation_episodes: u32,
     /// No progress bar (a line per 10 % instead).
     #[arg(long)]
     pub quiet: bool,
@@ -99,6 +108,9 @@ pub struct Args {
     /// `[planners.ppo] init_log_std`, else 0).
     #[arg(long, allow_hyphen_values = true)]
     pub init_log_std: Option<f64>,
+    /// Hidden layer widths of the actor and of the critic, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "64,64")]
+    pub hidden: Vec<usize>,
     /// Stop an update early above this approximate KL.
     #[arg(long)]
     pub target_kl: Option<f64>,
@@ -147,6 +159,7 @@ impl Args {
                 .init_log_std
                 .unwrap_or(PpoConfig::default().init_log_std),
             threads: self.threads,
+            hidden: self.hidden.clone(),
             ..PpoConfig::default()
         }
     }
@@ -180,13 +193,23 @@ pub struct RunSummary {
     pub last: Option<CurveRow>,
 }
 
-/// Trains as `args` say, reporting progress on stderr. `scenario` overrides `--scenario`
-/// (examples use this to train on a modified scenario).
-pub fn run(args: &Args, scenario: Option<Scenario>) -> Result<RunSummary, PpoError> {
-    let scenario = Arc::new(match scenario {
+/// Loads the scenarios `--scenario` names.
+pub fn load_scenarios(names: &[String]) -> Result<Vec<Scenario>, PpoError> {
+    names.iter().map(|n| load_scenario(n)).collect()
+}
+
+/// Trains as `args` say, reporting progress on stderr. `scenarios` overrides `--scenario`
+/// (examples use this to train on modified scenarios).
+pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, PpoError> {
+    let mix: Vec<Arc<Scenario>> = match scenarios {
         Some(s) => s,
-        None => load_scenario(&args.scenario)?,
-    });
+        None => load_scenarios(&args.scenario)?,
+    }
+    .into_iter()
+    .map(Arc::new)
+    .collect();
+    mix_len(&mix, args.layout)?;
+    let scenario = Arc::clone(&mix[0]);
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| PpoError::Io { path, source }
@@ -211,11 +234,15 @@ pub fn run(args: &Args, scenario: Option<Scenario>) -> Result<RunSummary, PpoErr
             advance_success: args.curriculum_success,
             min_episodes: args.curriculum_episodes,
         };
-        c.validate(&scenario)?;
         Some(c)
     } else {
         scn_cfg.curriculum.clone()
     };
+    if let Some(c) = &curriculum {
+        for s in &mix {
+            c.validate(s)?;
+        }
+    }
     let (mut trainer, mut curve) = match &args.resume {
         Some(path) => {
             let ckpt = Checkpoint::load(path)?;
@@ -229,7 +256,7 @@ pub fn run(args: &Args, scenario: Option<Scenario>) -> Result<RunSummary, PpoErr
                 },
                 ..ckpt
             };
-            let envs = CraneEnv::many(&scenario, args.layout, cfg.n_envs)?;
+            let envs = CraneEnv::many_mix(&mix, args.layout, cfg.n_envs)?;
             let done = ckpt.meta.progress.steps_done;
             let trainer = Trainer::resume(ckpt, envs)?;
             let curve_path = args.out.join("learning_curve.csv");
@@ -251,8 +278,8 @@ pub fn run(args: &Args, scenario: Option<Scenario>) -> Result<RunSummary, PpoErr
             }
             cfg.anneal_lr |= scn_cfg.anneal_lr.unwrap_or(false);
             cfg.validate()?;
-            let envs = CraneEnv::many(&scenario, args.layout, cfg.n_envs)?;
-            let mut info = env_info(&scenario, args.layout);
+            let envs = CraneEnv::many_mix(&mix, args.layout, cfg.n_envs)?;
+            let mut info = mix_info(&mix, args.layout);
             if let Some(c) = &curriculum {
                 let t = toml::Table::try_from(c)
                     .map_err(|e| PpoError::Checkpoint(format!("curriculum: {e}")))?;
@@ -369,7 +396,69 @@ pub fn run(args: &Args, scenario: Option<Scenario>) -> Result<RunSummary, PpoErr
         stage: trainer.stage(),
         ..Progress::default()
     };
-    policy.to_checkpoint(progress)?.save(&model_path)?;
+    let mut selection = toml::Table::new();
+    if args.validation_episodes > 0 {
+        let t_sel = Instant::now();
+        let mut paths: Vec<(u64, PathBuf)> = std::fs::read_dir(&ckpt_dir)
+            .map_err(io(&ckpt_dir))?
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let step = name
+                    .strip_prefix("step_")?
+                    .strip_suffix(".ppo")?
+                    .parse()
+                    .ok()?;
+                (step <= trainer.steps_done()).then(|| (step, e.path()))
+            })
+            .collect();
+        paths.sort();
+        let paths: Vec<PathBuf> = paths.into_iter().map(|(_, p)| p).collect();
+        let (cands, best) = select(&paths, &mix, args.validation_episodes, args.threads.max(1))?;
+        let chosen = &cands[best];
+        let ckpt = Checkpoint::load(&chosen.path)?;
+        let chosen_progress = ckpt.meta.progress.clone();
+        crate::policy::Policy::from_checkpoint(ckpt)?
+            .to_checkpoint(chosen_progress)?
+            .save(&model_path)?;
+        let line = format!(
+            "model: checkpoint at {} steps, validation success {:.3} (mean over {} scenes, {} targets each; {:.0} s)",
+            chosen.steps,
+            chosen.validation.mean(),
+            mix.len(),
+            args.validation_episodes,
+            t_sel.elapsed().as_secs_f64()
+        );
+        eprintln!("{line}");
+        selection.insert("chosen_steps".into(), (chosen.steps as i64).into());
+        selection.insert(
+            "validation_episodes".into(),
+            i64::from(args.validation_episodes).into(),
+        );
+        selection.insert(
+            "validation_seed".into(),
+            format!("{VALIDATION_SEED:#x}").into(),
+        );
+        selection.insert(
+            "scenes".into(),
+            toml::Value::Array(mix.iter().map(|s| s.name.clone().into()).collect()),
+        );
+        let rows = cands
+            .iter()
+            .map(|c| {
+                let mut t = toml::Table::new();
+                t.insert("steps".into(), (c.steps as i64).into());
+                t.insert(
+                    "success".into(),
+                    toml::Value::Array(c.validation.success.iter().map(|&x| x.into()).collect()),
+                );
+                toml::Value::Table(t)
+            })
+            .collect();
+        selection.insert("candidates".into(), toml::Value::Array(rows));
+    } else {
+        policy.to_checkpoint(progress)?.save(&model_path)?;
+    }
     let mut run = toml::Table::new();
     run.insert(
         "command".into(),
@@ -384,12 +473,15 @@ pub fn run(args: &Args, scenario: Option<Scenario>) -> Result<RunSummary, PpoErr
     let cfg = toml::Table::try_from(trainer.config())
         .map_err(|e| PpoError::Checkpoint(format!("config: {e}")))?;
     run.insert("config".into(), cfg.into());
-    run.insert("env".into(), env_info(&scenario, args.layout).into());
+    run.insert("env".into(), mix_info(&mix, args.layout).into());
     if let Some(c) = &curriculum {
         let t = toml::Table::try_from(c)
             .map_err(|e| PpoError::Checkpoint(format!("curriculum: {e}")))?;
         run.insert("curriculum".into(), t.into());
         run.insert("curriculum_stages".into(), toml::Value::Array(stages));
+    }
+    if !selection.is_empty() {
+        run.insert("selection".into(), selection.into());
     }
     let text = toml::to_string(&run).map_err(|e| PpoError::Checkpoint(format!("run.toml: {e}")))?;
     write_atomic(&args.out.join("run.toml"), text.as_bytes())?;
@@ -425,4 +517,9 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The `--out` directory of this process's command line, if it parses.
+pub fn out_dir_of_args() -> Option<PathBuf> {
+    Args::try_parse().ok().map(|a| a.out)
 }

@@ -106,30 +106,44 @@ impl FromStr for ObsLayout {
 
 /// The crane simulation as a [`PpoEnv`]: actions in `[-1, 1]^3` are boom-tip increments
 /// scaled by the scenario's `max_tip_step_m`; rewards are the scenario's (paper, Table 2).
+///
+/// An environment may hold a mix of scenarios (for example the loading and the unloading
+/// scene of one site): each episode's seed picks one of them, uniformly, and then its
+/// target, so a run stays a function of its seed.
 pub struct CraneEnv {
-    env: Env,
-    base: Arc<Scenario>,
-    pending_tol: Option<f64>,
+    envs: Vec<Env>,
+    base: Vec<Arc<Scenario>>,
+    current: usize,
+    tol: Option<f64>,
     layout: ObsLayout,
     len: usize,
-    max_step_m: f64,
     last_outcome: Option<Outcome>,
 }
 
 impl CraneEnv {
     /// An environment of `scenario` read through `layout`.
     pub fn new(scenario: Arc<Scenario>, layout: ObsLayout) -> Result<CraneEnv, PpoError> {
-        let len = layout.len(&scenario);
-        let max_step_m = scenario.limits.max_tip_step_m;
-        let task = Task::sample(Arc::clone(&scenario), 0);
-        let env = Env::new(task, SimConfig::default()).map_err(|e| PpoError::Env(e.to_string()))?;
+        CraneEnv::mix(&[scenario], layout)
+    }
+
+    /// An environment whose episodes are drawn from `scenarios` (at least one; all must
+    /// give the same observation length under `layout`).
+    pub fn mix(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> Result<CraneEnv, PpoError> {
+        let len = mix_len(scenarios, layout)?;
+        let envs = scenarios
+            .iter()
+            .map(|s| {
+                let task = Task::sample(Arc::clone(s), 0);
+                Env::new(task, SimConfig::default()).map_err(|e| PpoError::Env(e.to_string()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(CraneEnv {
-            env,
-            base: scenario,
-            pending_tol: None,
+            envs,
+            base: scenarios.to_vec(),
+            current: 0,
+            tol: None,
             layout,
             len,
-            max_step_m,
             last_outcome: None,
         })
     }
@@ -140,26 +154,75 @@ impl CraneEnv {
         layout: ObsLayout,
         n: usize,
     ) -> Result<Vec<CraneEnv>, PpoError> {
-        (0..n)
-            .map(|_| CraneEnv::new(Arc::clone(scenario), layout))
-            .collect()
+        CraneEnv::many_mix(std::slice::from_ref(scenario), layout, n)
+    }
+
+    /// `n` environments drawing their episodes from `scenarios`.
+    pub fn many_mix(
+        scenarios: &[Arc<Scenario>],
+        layout: ObsLayout,
+        n: usize,
+    ) -> Result<Vec<CraneEnv>, PpoError> {
+        (0..n).map(|_| CraneEnv::mix(scenarios, layout)).collect()
     }
 
     /// Uses reach tolerance `tol_m` from the next episode on (a curriculum stage); the
-    /// rest of the scenario stays as given.
+    /// rest of the scenarios stays as given.
     pub fn set_reach_tol(&mut self, tol_m: f64) {
-        self.pending_tol = Some(tol_m);
+        self.tol = Some(tol_m);
     }
 
     /// The reach tolerance of the current episode (m).
     pub fn reach_tol(&self) -> f64 {
-        self.env.scenario().limits.reach_tol_m
+        self.envs[self.current].scenario().limits.reach_tol_m
+    }
+
+    /// The scenario of the current episode.
+    pub fn scenario(&self) -> &Arc<Scenario> {
+        self.envs[self.current].scenario()
     }
 
     /// How the last finished episode ended.
     pub fn last_outcome(&self) -> Option<&Outcome> {
         self.last_outcome.as_ref()
     }
+}
+
+/// The observation length of `layout` over a scenario mix, or why the mix is unusable.
+pub fn mix_len(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> Result<usize, PpoError> {
+    let Some(first) = scenarios.first() else {
+        return Err(PpoError::Config {
+            field: "scenario".into(),
+            problem: "at least one scenario is needed".into(),
+        });
+    };
+    let len = layout.len(first);
+    for s in &scenarios[1..] {
+        if layout.len(s) != len {
+            return Err(PpoError::Config {
+                field: "scenario".into(),
+                problem: format!(
+                    "`{}` gives {} observation values of layout `{}`, `{}` gives {len}: \
+                     a mix needs the same lidar",
+                    s.name,
+                    layout.len(s),
+                    layout.name(),
+                    first.name
+                ),
+            });
+        }
+    }
+    Ok(len)
+}
+
+/// Which of `n` scenarios an episode seed picks (SplitMix64 finaliser, so that the choice
+/// is unrelated to the target drawn from the same seed).
+fn pick(seed: u64, n: usize) -> usize {
+    let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z % n as u64) as usize
 }
 
 impl PpoEnv for CraneEnv {
@@ -172,30 +235,36 @@ impl PpoEnv for CraneEnv {
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        if let Some(tol) = self.pending_tol.take()
+        self.current = if self.envs.len() > 1 {
+            pick(seed, self.envs.len())
+        } else {
+            0
+        };
+        let i = self.current;
+        if let Some(tol) = self.tol
             && tol != self.reach_tol()
         {
-            let mut s = (*self.base).clone();
+            let mut s = (*self.base[i]).clone();
             s.limits.reach_tol_m = tol;
             let task = Task::sample(Arc::new(s), seed);
             // The scenario was validated and only the tolerance changed: the task's target
             // is reachable, so building cannot fail on it; keep the old env if it does.
             if let Ok(env) = Env::new(task, SimConfig::default()) {
-                self.env = env;
+                self.envs[i] = env;
             }
         }
-        let o = self.env.reset(seed);
+        let o = self.envs[i].reset(seed);
         self.layout.write(&o, obs);
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> EnvStep {
-        let m = self.max_step_m;
+        let m = self.envs[self.current].scenario().limits.max_tip_step_m;
         let d = DVec3::new(
             f64::from(action[0].clamp(-1.0, 1.0)) * m,
             f64::from(action[1].clamp(-1.0, 1.0)) * m,
             f64::from(action[2].clamp(-1.0, 1.0)) * m,
         );
-        let st = self.env.step(Action::TipDelta(d));
+        let st = self.envs[self.current].step(Action::TipDelta(d));
         self.layout.write(&st.obs, obs);
         let success = st.terminated.as_ref().is_some_and(Outcome::is_success);
         if st.terminated.is_some() {
@@ -339,6 +408,24 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
     t.insert("reach_tol_m".into(), l.reach_tol_m.into());
     t.insert("control_period_s".into(), l.control_period_s.into());
     t.insert("max_tip_step_m".into(), l.max_tip_step_m.into());
+    t
+}
+
+/// [`env_info`] of a scenario mix: the first scenario's, with the names and files of all
+/// of them (`scenarios`, `sources`) when there are several.
+pub fn mix_info(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> toml::Table {
+    let Some(first) = scenarios.first() else {
+        return toml::Table::new();
+    };
+    let mut t = env_info(first, layout);
+    if scenarios.len() > 1 {
+        let names = scenarios.iter().map(|s| toml::Value::from(s.name.clone()));
+        let files = scenarios
+            .iter()
+            .map(|s| toml::Value::from(s.source.display().to_string()));
+        t.insert("scenarios".into(), toml::Value::Array(names.collect()));
+        t.insert("sources".into(), toml::Value::Array(files.collect()));
+    }
     t
 }
 

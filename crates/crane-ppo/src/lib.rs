@@ -53,13 +53,16 @@ pub mod loss;
 pub mod model;
 pub mod norm;
 pub mod policy;
+pub mod select;
 pub mod trainer;
 
 use std::path::PathBuf;
 
 pub use checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
 pub use config::PpoConfig;
-pub use crane::{CraneEnv, Curriculum, ObsLayout, PpoController, PpoScenarioConfig, env_info};
+pub use crane::{
+    CraneEnv, Curriculum, ObsLayout, PpoController, PpoScenarioConfig, env_info, mix_info, mix_len,
+};
 pub use curve::{CurveRow, LearningCurve};
 pub use env::{EnvStep, PointMass, PpoEnv};
 pub use model::{ActorCritic, FastNet};

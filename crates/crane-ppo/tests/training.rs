@@ -406,6 +406,8 @@ fn the_command_line_writes_its_outputs_and_resumes() {
         "1",
         "--checkpoint-every",
         "128",
+        "--validation-episodes",
+        "3",
         "--quiet",
         "--out",
     ];
@@ -440,6 +442,22 @@ fn the_command_line_writes_its_outputs_and_resumes() {
     assert_eq!(sum.steps, 64);
     let m = Checkpoint::load(&out.join("model.ppo")).unwrap();
     assert_eq!(m.meta.progress.steps_done, 192);
+    // The model was chosen among both checkpoints on validation targets; two untrained
+    // policies tie (no success), and a tie goes to the later one.
+    let run_toml: toml::Table = std::fs::read_to_string(out.join("run.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let sel = run_toml["selection"].as_table().unwrap();
+    let steps: Vec<i64> = sel["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["steps"].as_integer().unwrap())
+        .collect();
+    assert_eq!(steps, [128, 192]);
+    assert_eq!(sel["chosen_steps"].as_integer(), Some(192));
+    assert_eq!(sel["validation_episodes"].as_integer(), Some(3));
     // A paper-layout checkpoint is refused for an extended-layout run.
     let mut wrong = resume.clone();
     wrong.extend(["--layout".into(), "extended".into()]);
@@ -447,4 +465,36 @@ fn the_command_line_writes_its_outputs_and_resumes() {
     assert!(matches!(e, PpoError::LayoutMismatch { .. }), "{e}");
     assert!(Args::try_parse_from(["train-ppo", "--scenario", "x", "--layout", "bogus"]).is_err());
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A scenario mix: each episode seed picks one scenario, the same one every time, and
+/// both appear; scenarios with different lidars cannot be mixed under `extended`.
+#[test]
+fn a_scenario_mix_draws_each_episode_from_its_seed() {
+    let load = Arc::new(Scenario::by_name("loading_free").unwrap());
+    let unload = Arc::new(Scenario::by_name("unloading_free").unwrap());
+    let mix = [Arc::clone(&load), Arc::clone(&unload)];
+    let mut a = CraneEnv::mix(&mix, ObsLayout::Paper).unwrap();
+    let mut b = CraneEnv::mix(&mix, ObsLayout::Paper).unwrap();
+    let (mut oa, mut ob) = (vec![0.0; 10], vec![0.0; 10]);
+    let mut loading = 0;
+    for seed in 0..40u64 {
+        a.reset(seed, &mut oa);
+        b.reset(seed, &mut ob);
+        assert_eq!(oa, ob, "seed {seed}");
+        let name = a.scenario().name.clone();
+        assert!(name == "loading_free" || name == "unloading_free");
+        // The observation is the picked scenario's: the payload starts where it says.
+        let start = a.scenario().payload.start;
+        assert!((f64::from(oa[1]) - start.y).abs() < 0.3, "{name}: {oa:?}");
+        loading += usize::from(name == "loading_free");
+    }
+    assert!((10..=30).contains(&loading), "{loading} of 40 loading");
+
+    let mut other = (*unload).clone();
+    other.lidar.azimuths += 1;
+    let e = CraneEnv::mix(&[load, Arc::new(other)], ObsLayout::Extended)
+        .err()
+        .expect("different lidars");
+    assert!(e.to_string().contains("same lidar"), "{e}");
 }
