@@ -278,7 +278,7 @@ fn execute(plan: &Plan) -> Result<(), String> {
     );
     files.add(out.join("meta.json"), meta(plan, &runs, wall_s)?);
     if plan.plots {
-        add_plots(&mut files, out, &runs, &records, &summaries)?;
+        add_plots(&mut files, out, &runs, &records, &summaries, true)?;
     }
     let written = files
         .commit()
@@ -326,12 +326,16 @@ fn meta(plan: &Plan, runs: &[(Arc<Scenario>, RunConfig)], wall_s: f64) -> Result
     serde_json::to_vec_pretty(&doc).map_err(|e| e.to_string())
 }
 
-fn add_plots(
+/// Queues the figures of a run: success rates, time and swing box plots and, per
+/// scenario, the lift paths from above and from the side, and (with `swing_traces`) the
+/// swing of a typical episode per planner.
+pub fn add_plots(
     files: &mut PendingFiles,
     out: &Path,
     runs: &[(Arc<Scenario>, RunConfig)],
     records: &[EpisodeRecord],
     summaries: &[Summary],
+    swing_traces: bool,
 ) -> Result<(), String> {
     let wide = (1100, 620);
     let mut add = |v: Vec<(PathBuf, Vec<u8>)>| {
@@ -370,13 +374,15 @@ fn add_plots(
             .filter(|r| r.scenario == s.name)
             .cloned()
             .collect();
-        add(plots::render(
-            out,
-            &format!("swing_trace_{}", s.name),
-            wide,
-            &|a| plots::swing_trace(a, s, &mine),
-            &|a| plots::swing_trace(a, s, &mine),
-        )?);
+        if swing_traces {
+            add(plots::render(
+                out,
+                &format!("swing_trace_{}", s.name),
+                wide,
+                &|a| plots::swing_trace(a, s, &mine),
+                &|a| plots::swing_trace(a, s, &mine),
+            )?);
+        }
         for (view, tag) in [(View::Top, "top"), (View::Side, "side")] {
             add(plots::render(
                 out,

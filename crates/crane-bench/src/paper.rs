@@ -18,12 +18,12 @@ use clap::Parser;
 use crane_core::Scenario;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::cli::EVALUATION_SETS;
+use crate::cli::{EVALUATION_SETS, add_plots};
 use crate::metrics::{EpisodeRecord, Summary};
 use crate::output::{
     PendingFiles, episodes_csv, git_revision, machine, num, summary_csv, versions,
 };
-use crate::plots::{self, Curve, View};
+use crate::plots::{self, Curve};
 use crate::registry::{PlannerEntry, Registry, models_dir};
 use crate::run::{RunConfig, run_scenario};
 
@@ -174,6 +174,9 @@ fn cell(main: f64, seeds: &[f64], show: &dyn Fn(f64) -> String) -> String {
         return v;
     }
     let (lo, hi) = range(seeds.iter().copied());
+    if lo.is_nan() {
+        return v;
+    }
     format!("{v} [{}-{}]", show(lo), show(hi))
 }
 
@@ -268,8 +271,8 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
 fn curves(dir: &Path) -> Vec<(Curve, Curve)> {
     let mut out = Vec::new();
     for (model, label) in [
-        ("model1", "#1 (desk)"),
-        ("model2", "#2 (no obstacle)"),
+        ("model1", "#1 (desk and free scenes)"),
+        ("model2", "#2 (free scenes)"),
         ("extended", "extended"),
     ] {
         for k in 0..10 {
@@ -285,21 +288,21 @@ fn curves(dir: &Path) -> Vec<(Curve, Curve)> {
             let Ok(c) = crane_ppo::LearningCurve::from_csv(&text, &path) else {
                 continue;
             };
-            let name = format!("{label} seed {k}");
-            let ret = c
-                .rows
-                .iter()
-                .map(|r| (r.steps as f64, r.mean_return))
-                .collect();
-            let ok = c
-                .rows
-                .iter()
-                .map(|r| (r.steps as f64, r.success_rate))
-                .collect();
-            out.push(((name.clone(), ret), (name, ok)));
+            out.push(curve_pair(&format!("{label} seed {k}"), &c));
         }
     }
     out
+}
+
+/// The return and the success curve of one training run, labelled `name`.
+fn curve_pair(name: &str, c: &crane_ppo::LearningCurve) -> (Curve, Curve) {
+    let series = |f: fn(&crane_ppo::CurveRow) -> f64| -> Curve {
+        (
+            name.to_string(),
+            c.rows.iter().map(|r| (r.steps as f64, f(r))).collect(),
+        )
+    };
+    (series(|r| r.mean_return), series(|r| r.success_rate))
 }
 
 /// Adds the learning-curve figures of `curves` (returns and success) under `stem`.
@@ -350,22 +353,12 @@ pub fn plot_run_curve(run_dir: &Path) -> Result<(), String> {
     let name = run_dir
         .file_name()
         .map_or("run".into(), |n| n.to_string_lossy().into_owned());
-    let ret = c
-        .rows
-        .iter()
-        .map(|r| (r.steps as f64, r.mean_return))
-        .collect();
-    let ok = c
-        .rows
-        .iter()
-        .map(|r| (r.steps as f64, r.success_rate))
-        .collect();
     let mut files = PendingFiles::default();
     add_curve_plots(
         &mut files,
         run_dir,
         "learning_curve",
-        &[((name.clone(), ret), (name, ok))],
+        &[curve_pair(&name, &c)],
     )?;
     files.commit().map_err(|e| e.to_string())?;
     Ok(())
@@ -535,6 +528,7 @@ fn add_figures(
     records: &[EpisodeRecord],
     summaries: &[Summary],
 ) -> Result<(), String> {
+    // The seed variants are in the table's ranges, not in the figures.
     let main: Vec<EpisodeRecord> = records
         .iter()
         .filter(|r| TABLE_PLANNERS.contains(&r.planner.as_str()))
@@ -545,56 +539,7 @@ fn add_figures(
         .filter(|s| TABLE_PLANNERS.contains(&s.planner.as_str()))
         .cloned()
         .collect();
-    let wide = (1200, 640);
-    let mut add = |v: Vec<(PathBuf, Vec<u8>)>| {
-        for (p, b) in v {
-            files.add(p, b);
-        }
-    };
-    add(plots::render(
-        out,
-        "success",
-        wide,
-        &|a| plots::success(a, &sums),
-        &|a| plots::success(a, &sums),
-    )?);
-    let time = |r: &EpisodeRecord| r.time_s;
-    let swing = |r: &EpisodeRecord| r.max_swing_deg;
-    let (tt, st) = (
-        "Time to target (successful episodes)",
-        "Largest swing (successful episodes)",
-    );
-    add(plots::render(
-        out,
-        "time",
-        wide,
-        &|a| plots::boxes(a, &main, tt, "time (s)", time),
-        &|a| plots::boxes(a, &main, tt, "time (s)", time),
-    )?);
-    add(plots::render(
-        out,
-        "max_swing",
-        wide,
-        &|a| plots::boxes(a, &main, st, "max swing (deg)", swing),
-        &|a| plots::boxes(a, &main, st, "max swing (deg)", swing),
-    )?);
-    for (s, _) in runs {
-        let mine: Vec<EpisodeRecord> = main
-            .iter()
-            .filter(|r| r.scenario == s.name)
-            .cloned()
-            .collect();
-        for (view, tag) in [(View::Top, "top"), (View::Side, "side")] {
-            add(plots::render(
-                out,
-                &format!("paths_{}_{tag}", s.name),
-                (900, 800),
-                &|a| plots::paths(a, s, &mine, view),
-                &|a| plots::paths(a, s, &mine, view),
-            )?);
-        }
-    }
-    Ok(())
+    add_plots(files, out, runs, &main, &sums, false)
 }
 
 #[cfg(test)]

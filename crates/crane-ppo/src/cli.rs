@@ -127,6 +127,9 @@ pub struct Args {
     /// With `--reach-curriculum`: episodes a stage lasts at least.
     #[arg(long, default_value_t = 100)]
     pub curriculum_episodes: u32,
+    /// With `--reach-curriculum`: training steps after which a stage ends anyway.
+    #[arg(long)]
+    pub curriculum_max_stage_steps: Option<u64>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -233,6 +236,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             reach_tol_m: args.reach_curriculum.clone(),
             advance_success: args.curriculum_success,
             min_episodes: args.curriculum_episodes,
+            max_stage_steps: args.curriculum_max_stage_steps,
         };
         Some(c)
     } else {
@@ -316,6 +320,8 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
     // Successes of the current stage's latest episodes (a window of `min_episodes`).
     let mut window: std::collections::VecDeque<bool> = std::collections::VecDeque::new();
     let mut stages = Vec::new();
+    // The step at which the current stage began (a resumed run counts from its start).
+    let mut stage_start = start_steps;
     if let Some(c) = &curriculum {
         let tol = c.tol(stage, &scenario);
         trainer.envs_mut().for_each(|e| e.set_reach_tol(tol));
@@ -335,14 +341,24 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 window.push_back(ep.success);
             }
             let wins = window.iter().filter(|&&w| w).count();
-            if window.len() == cap && wins as f64 >= c.advance_success * cap as f64 {
+            let succeeded = window.len() == cap && wins as f64 >= c.advance_success * cap as f64;
+            let timed_out = c
+                .max_stage_steps
+                .is_some_and(|m| it.steps_done >= stage_start + m);
+            if succeeded || timed_out {
+                stage_start = it.steps_done;
                 stage += 1;
                 trainer.set_stage(stage as u32);
                 let tol = c.tol(stage, &scenario);
                 trainer.envs_mut().for_each(|e| e.set_reach_tol(tol));
                 let line = format!(
-                    "curriculum: stage {stage}, reach tolerance {tol} m from step {}",
-                    it.steps_done
+                    "curriculum: stage {stage}, reach tolerance {tol} m from step {} ({})",
+                    it.steps_done,
+                    if succeeded {
+                        "success rate reached"
+                    } else {
+                        "stage step limit"
+                    }
                 );
                 if args.quiet {
                     eprintln!("{line}");
@@ -353,6 +369,10 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 row.insert("stage".into(), (stage as i64).into());
                 row.insert("reach_tol_m".into(), tol.into());
                 row.insert("from_step".into(), (it.steps_done as i64).into());
+                row.insert(
+                    "by".into(),
+                    if succeeded { "success" } else { "steps" }.into(),
+                );
                 stages.push(toml::Value::Table(row));
                 window.clear();
             }
@@ -431,6 +451,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
         );
         eprintln!("{line}");
         selection.insert("chosen_steps".into(), (chosen.steps as i64).into());
+        selection.insert("wall_s".into(), t_sel.elapsed().as_secs_f64().into());
         selection.insert(
             "validation_episodes".into(),
             i64::from(args.validation_episodes).into(),

@@ -296,6 +296,11 @@ pub struct Curriculum {
     /// The window of episodes the success rate is taken over (default: 100).
     #[serde(default = "default_min_episodes")]
     pub min_episodes: u32,
+    /// A stage also ends after this many training steps, whatever its success rate
+    /// (default: none). Without it a run can stay at the first stage for good: with
+    /// several scenes the success rate of a stage can hover below `advance_success`.
+    #[serde(default)]
+    pub max_stage_steps: Option<u64>,
 }
 
 fn default_advance() -> f64 {

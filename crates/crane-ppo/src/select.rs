@@ -160,7 +160,9 @@ mod tests {
     use super::*;
 
     fn v(s: &[f64]) -> Validation {
-        Validation { success: s.to_vec() }
+        Validation {
+            success: s.to_vec(),
+        }
     }
 
     #[test]

@@ -356,6 +356,7 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
             reach_tol_m: vec![2.0, 1.0],
             advance_success: 0.6,
             min_episodes: 100,
+            max_stage_steps: None,
         }
     );
     assert_eq!(c.tol(1, &s), 1.0);
