@@ -230,20 +230,32 @@ pub fn main_with(args: Args, registry: &Registry) -> ExitCode {
     }
 }
 
-#[allow(clippy::print_stdout)]
-fn execute(plan: &Plan) -> Result<(), String> {
-    let t0 = Instant::now();
+/// Each scenario of a run with the configuration it ran under.
+pub type Runs = Vec<(Arc<Scenario>, RunConfig)>;
+
+/// Runs every planner of `planners` on every scenario, with a progress bar per scenario
+/// (unless `quiet`); `episodes` and `seed` override the scenarios' own. Returns the
+/// records and each scenario with the configuration it ran under.
+pub fn run_all(
+    scenarios: &[Arc<Scenario>],
+    planners: &[PlannerEntry],
+    episodes: Option<u32>,
+    seed: Option<u64>,
+    threads: usize,
+    timings: bool,
+    quiet: bool,
+) -> Result<(Vec<EpisodeRecord>, Runs), String> {
     let mut records: Vec<EpisodeRecord> = Vec::new();
     let mut runs = Vec::new();
-    for s in &plan.scenarios {
+    for s in scenarios {
         let cfg = RunConfig {
-            episodes: plan.episodes.unwrap_or(s.episodes),
-            seed: plan.seed.unwrap_or(s.seed),
-            threads: plan.threads,
-            timings: plan.timings,
+            episodes: episodes.unwrap_or(s.episodes),
+            seed: seed.unwrap_or(s.seed),
+            threads,
+            timings,
         };
-        let total = (cfg.episodes as usize * plan.planners.len()) as u64;
-        let bar = if plan.quiet {
+        let total = (cfg.episodes as usize * planners.len()) as u64;
+        let bar = if quiet {
             ProgressBar::hidden()
         } else {
             let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
@@ -257,13 +269,52 @@ fn execute(plan: &Plan) -> Result<(), String> {
             b.set_prefix(s.name.clone());
             b
         };
-        let recs = run_scenario(s, &plan.planners, &cfg, &|done| {
-            bar.set_position(done as u64)
-        });
+        let recs = run_scenario(s, planners, &cfg, &|done| bar.set_position(done as u64));
         bar.finish();
         records.extend(recs);
         runs.push((Arc::clone(s), cfg));
     }
+    Ok((records, runs))
+}
+
+/// The `scenarios` entries of `meta.json`: file, episodes, seed and every planner's
+/// resolved configuration (or why it could not be built).
+pub fn scenarios_meta(
+    runs: &[(Arc<Scenario>, RunConfig)],
+    planners: &[PlannerEntry],
+) -> Vec<serde_json::Value> {
+    runs.iter()
+        .map(|(s, cfg)| {
+            let configs: serde_json::Map<String, serde_json::Value> = planners
+                .iter()
+                .map(|e| {
+                    let c = (e.build)(s).map(|p| p.config).unwrap_or_else(|why| why);
+                    (e.name.to_string(), c.into())
+                })
+                .collect();
+            serde_json::json!({
+                "name": s.name,
+                "file": s.source.display().to_string(),
+                "episodes": cfg.episodes,
+                "seed": cfg.seed,
+                "planner_configs": configs,
+            })
+        })
+        .collect()
+}
+
+#[allow(clippy::print_stdout)]
+fn execute(plan: &Plan) -> Result<(), String> {
+    let t0 = Instant::now();
+    let (records, runs) = run_all(
+        &plan.scenarios,
+        &plan.planners,
+        plan.episodes,
+        plan.seed,
+        plan.threads,
+        plan.timings,
+        plan.quiet,
+    )?;
     let wall_s = t0.elapsed().as_secs_f64();
     let summaries = Summary::all(&records);
     let mut files = PendingFiles::default();
@@ -292,26 +343,7 @@ fn execute(plan: &Plan) -> Result<(), String> {
 }
 
 fn meta(plan: &Plan, runs: &[(Arc<Scenario>, RunConfig)], wall_s: f64) -> Result<Vec<u8>, String> {
-    let scenarios: Vec<serde_json::Value> = runs
-        .iter()
-        .map(|(s, cfg)| {
-            let configs: serde_json::Map<String, serde_json::Value> = plan
-                .planners
-                .iter()
-                .map(|e| {
-                    let c = (e.build)(s).map(|p| p.config).unwrap_or_else(|why| why);
-                    (e.name.to_string(), c.into())
-                })
-                .collect();
-            serde_json::json!({
-                "name": s.name,
-                "file": s.source.display().to_string(),
-                "episodes": cfg.episodes,
-                "seed": cfg.seed,
-                "planner_configs": configs,
-            })
-        })
-        .collect();
+    let scenarios = scenarios_meta(runs, &plan.planners);
     let doc = serde_json::json!({
         "tool": "bench-planners",
         "git_revision": git_revision(),

@@ -16,16 +16,15 @@ use std::time::Instant;
 
 use clap::Parser;
 use crane_core::Scenario;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::cli::{EVALUATION_SETS, add_plots};
+use crate::cli::{EVALUATION_SETS, add_plots, run_all, scenarios_meta};
 use crate::metrics::{EpisodeRecord, Summary};
 use crate::output::{
     PendingFiles, episodes_csv, git_revision, machine, num, summary_csv, versions,
 };
 use crate::plots::{self, Curve};
 use crate::registry::{PlannerEntry, Registry, models_dir};
-use crate::run::{RunConfig, run_scenario};
+use crate::run::RunConfig;
 
 /// The planners of the table, in row order.
 pub const TABLE_PLANNERS: [&str; 5] = [
@@ -314,31 +313,30 @@ pub fn add_curve_plots(
 ) -> Result<(), String> {
     let ret: Vec<Curve> = curves.iter().map(|(r, _)| r.clone()).collect();
     let ok: Vec<Curve> = curves.iter().map(|(_, o)| o.clone()).collect();
-    let (t1, y1) = (
-        "Episode return during training (last 100 episodes)",
-        "mean return",
-    );
-    let (t2, y2) = (
-        "Training success at the curriculum's tolerance",
-        "success rate",
-    );
-    for (p, b) in plots::render(
-        out,
-        &format!("{stem}_return"),
-        (1000, 600),
-        &|a| plots::learning_curves(a, &ret, t1, y1),
-        &|a| plots::learning_curves(a, &ret, t1, y1),
-    )? {
-        files.add(p, b);
-    }
-    for (p, b) in plots::render(
-        out,
-        &format!("{stem}_success"),
-        (1000, 600),
-        &|a| plots::learning_curves(a, &ok, t2, y2),
-        &|a| plots::learning_curves(a, &ok, t2, y2),
-    )? {
-        files.add(p, b);
+    let figures = [
+        (
+            "return",
+            &ret,
+            "Episode return during training (last 100 episodes)",
+            "mean return",
+        ),
+        (
+            "success",
+            &ok,
+            "Training success at the curriculum's tolerance",
+            "success rate",
+        ),
+    ];
+    for (suffix, curves, title, y_desc) in figures {
+        for (p, b) in plots::render(
+            out,
+            &format!("{stem}_{suffix}"),
+            (1000, 600),
+            &|a| plots::learning_curves(a, curves, title, y_desc),
+            &|a| plots::learning_curves(a, curves, title, y_desc),
+        )? {
+            files.add(p, b);
+        }
     }
     Ok(())
 }
@@ -389,13 +387,8 @@ pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
         let e = registry
             .get(name)
             .ok_or_else(|| format!("planner `{name}` is not registered"))?;
-        match (e.available)() {
-            Ok(()) => main.push(*e),
-            Err(why) if name.starts_with("ppo-") => {
-                return Err(format!("`{name}` cannot run: {why}"));
-            }
-            Err(why) => return Err(format!("`{name}`: {why}")),
-        }
+        (e.available)().map_err(|why| format!("`{name}` cannot run: {why}"))?;
+        main.push(*e);
     }
     let seeds = Registry::seed_variants();
     let extra: Vec<PlannerEntry> = seeds
@@ -410,34 +403,15 @@ pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
         let s = Scenario::by_name(t).map_err(|e| e.to_string())?;
         scenarios.push(Arc::new(s));
     }
-    let mut records: Vec<EpisodeRecord> = Vec::new();
-    let mut runs = Vec::new();
-    for s in &scenarios {
-        let cfg = RunConfig {
-            episodes: args.episodes.unwrap_or(s.episodes),
-            seed: s.seed,
-            threads,
-            timings: !args.no_timings,
-        };
-        let total = (cfg.episodes as usize * entries.len()) as u64;
-        let bar = if args.quiet {
-            ProgressBar::hidden()
-        } else {
-            let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-            if let Ok(st) = ProgressStyle::with_template(
-                "{prefix:>16} [{bar:30}] {pos}/{len} episodes {per_sec} eta {eta}",
-            ) {
-                b.set_style(st.progress_chars("=> "));
-            }
-            b.set_prefix(s.name.clone());
-            b
-        };
-        records.extend(run_scenario(s, &entries, &cfg, &|d| {
-            bar.set_position(d as u64)
-        }));
-        bar.finish();
-        runs.push((Arc::clone(s), cfg));
-    }
+    let (records, runs) = run_all(
+        &scenarios,
+        &entries,
+        args.episodes,
+        None,
+        threads,
+        !args.no_timings,
+        args.quiet,
+    )?;
     let wall_s = t0.elapsed().as_secs_f64();
     let summaries = Summary::all(&records);
     let get = |p: &str, t: &str| {
@@ -485,16 +459,7 @@ pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
         "versions": versions(),
         "planners": entries.iter().map(|e| e.name).collect::<Vec<_>>(),
         "models_dir": models_dir().display().to_string(),
-        "scenarios": runs.iter().map(|(s, c)| serde_json::json!({
-            "name": s.name,
-            "file": s.source.display().to_string(),
-            "episodes": c.episodes,
-            "seed": c.seed,
-            "planner_configs": entries.iter().map(|e| {
-                let c = (e.build)(s).map(|p| p.config).unwrap_or_else(|why| why);
-                (e.name.to_string(), serde_json::Value::from(c))
-            }).collect::<serde_json::Map<_, _>>(),
-        })).collect::<Vec<_>>(),
+        "scenarios": scenarios_meta(&runs, &entries),
         "threads": threads,
         "wall_time_s": if args.no_timings { 0.0 } else { wall_s },
         "machine": machine(),

@@ -15,6 +15,7 @@ use clap::Parser;
 use crane_core::{Controller, Scenario, Task};
 use crane_ppo::PpoController;
 use crane_ppo::cli::{Args, load_scenarios, run};
+use crane_ppo::select::VALIDATION_SEED;
 use crane_sim::{Env, RunOptions, SimConfig, run_task};
 
 #[derive(Debug, Parser)]
@@ -174,7 +175,7 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
     let mut errors = Vec::new();
     for i in 0..exp.eval_episodes {
         // Validation seeds: not Task::episode_seed(scenario.seed, _), the evaluation set.
-        let task = Task::sample(Arc::clone(&s), 0x5EED_0000 + u64::from(i));
+        let task = Task::sample(Arc::clone(&s), VALIDATION_SEED + u64::from(i));
         let target = task.target;
         let opts = RunOptions {
             trace: exp.verbose_eval,
@@ -225,18 +226,13 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
 /// Validates every checkpoint of `<out>/checkpoints` on the training scenes.
 fn select_table(exp: &Exp, mix: &[Scenario]) -> ExitCode {
     let dir = exp.train.out.join("checkpoints");
-    let mut paths: Vec<std::path::PathBuf> = match std::fs::read_dir(&dir) {
-        Ok(d) => d.flatten().map(|e| e.path()).collect(),
+    let paths = match crane_ppo::select::checkpoints_in(&dir, u64::MAX) {
+        Ok(p) => p,
         Err(e) => {
-            eprintln!("{}: {e}", dir.display());
+            eprintln!("{e}");
             return ExitCode::FAILURE;
         }
     };
-    paths.sort_by_key(|p| {
-        p.file_stem()
-            .and_then(|s| s.to_str()?.strip_prefix("step_")?.parse::<u64>().ok())
-            .unwrap_or(0)
-    });
     let scenes: Vec<Arc<Scenario>> = mix.iter().cloned().map(Arc::new).collect();
     match crane_ppo::select::select(&paths, &scenes, exp.eval_episodes, exp.train.threads) {
         Ok((cands, best)) => {

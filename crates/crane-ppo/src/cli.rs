@@ -21,7 +21,7 @@ use crate::checkpoint::{Checkpoint, write_atomic};
 use crate::config::PpoConfig;
 use crate::crane::{CraneEnv, Curriculum, ObsLayout, PpoScenarioConfig, mix_info, mix_len};
 use crate::curve::{CurveRow, LearningCurve};
-use crate::select::{VALIDATION_SEED, select};
+use crate::select::{VALIDATION_SEED, checkpoints_in, select};
 use crate::trainer::Trainer;
 use crate::{PpoError, Progress};
 
@@ -419,21 +419,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
     let mut selection = toml::Table::new();
     if args.validation_episodes > 0 {
         let t_sel = Instant::now();
-        let mut paths: Vec<(u64, PathBuf)> = std::fs::read_dir(&ckpt_dir)
-            .map_err(io(&ckpt_dir))?
-            .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                let step = name
-                    .strip_prefix("step_")?
-                    .strip_suffix(".ppo")?
-                    .parse()
-                    .ok()?;
-                (step <= trainer.steps_done()).then(|| (step, e.path()))
-            })
-            .collect();
-        paths.sort();
-        let paths: Vec<PathBuf> = paths.into_iter().map(|(_, p)| p).collect();
+        let paths = checkpoints_in(&ckpt_dir, trainer.steps_done())?;
         let (cands, best) = select(&paths, &mix, args.validation_episodes, args.threads.max(1))?;
         let chosen = &cands[best];
         let ckpt = Checkpoint::load(&chosen.path)?;

@@ -80,6 +80,28 @@ pub fn validate(
     Ok(Validation { success })
 }
 
+/// The checkpoints `step_<N>.ppo` in `dir` with `N <= max_steps`, in step order.
+pub fn checkpoints_in(dir: &Path, max_steps: u64) -> Result<Vec<PathBuf>, PpoError> {
+    let mut found: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
+        .map_err(|source| PpoError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let step: u64 = name
+                .strip_prefix("step_")?
+                .strip_suffix(".ppo")?
+                .parse()
+                .ok()?;
+            (step <= max_steps).then(|| (step, e.path()))
+        })
+        .collect();
+    found.sort();
+    Ok(found.into_iter().map(|(_, p)| p).collect())
+}
+
 /// One candidate's result.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
