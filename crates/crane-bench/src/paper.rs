@@ -15,7 +15,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use clap::Parser;
-use crane_core::Scenario;
+use crane_core::{Scenario, TaskKind};
 
 use crate::cli::{EVALUATION_SETS, add_plots, run_all, scenarios_meta};
 use crate::metrics::{EpisodeRecord, Summary};
@@ -280,14 +280,25 @@ fn curves(dir: &Path) -> Vec<(Curve, Curve)> {
             } else {
                 format!("{model}_seed{k}")
             };
-            let path = dir.join(&sub).join("learning_curve.csv");
-            let Ok(text) = std::fs::read_to_string(&path) else {
-                continue;
-            };
-            let Ok(c) = crane_ppo::LearningCurve::from_csv(&text, &path) else {
-                continue;
-            };
-            out.push(curve_pair(&format!("{label} seed {k}"), &c));
+            // One policy for both tasks, or one per task (`<model>/<task>/`).
+            let runs = [("", dir.join(&sub))]
+                .into_iter()
+                .chain(TaskKind::ALL.map(|t| (t.name(), dir.join(&sub).join(t.name()))));
+            for (task, run) in runs {
+                let path = run.join("learning_curve.csv");
+                let Ok(text) = std::fs::read_to_string(&path) else {
+                    continue;
+                };
+                let Ok(c) = crane_ppo::LearningCurve::from_csv(&text, &path) else {
+                    continue;
+                };
+                let name = if task.is_empty() {
+                    format!("{label} seed {k}")
+                } else {
+                    format!("{label} seed {k}, {task}")
+                };
+                out.push(curve_pair(&name, &c));
+            }
         }
     }
     out

@@ -2,7 +2,7 @@
 //! of (optional path planner, controller) from the scenario (which carries the
 //! `[planners.<name>]` tables).
 
-use crane_core::{Budget, Controller, PathPlanner, Scenario};
+use crane_core::{Budget, Controller, PathPlanner, Scenario, TaskKind};
 
 /// What a registry constructor builds for one scenario.
 pub struct PlannerPair {
@@ -75,7 +75,7 @@ fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, String), String> {
 }
 
 /// Where the trained PPO models live: `$CRANE_MODELS` if set, else the workspace's
-/// `results/models` (`<dir>/<model>/model.ppo`).
+/// `results/models` (see [`model_path`]).
 pub fn models_dir() -> std::path::PathBuf {
     match std::env::var_os("CRANE_MODELS") {
         Some(d) => d.into(),
@@ -83,25 +83,45 @@ pub fn models_dir() -> std::path::PathBuf {
     }
 }
 
-/// The model file of the registered PPO model `model` (`model1`, `model2`, `extended`).
-pub fn model_path(model: &str) -> std::path::PathBuf {
-    models_dir().join(model).join("model.ppo")
+/// The policy file of the registered PPO model `model` (`model1`, `model2`, `extended`)
+/// for a `task` scenario: `<models>/<model>/model.ppo` when the model is one policy for
+/// both tasks, else `<models>/<model>/<task>/model.ppo` (one policy trained per task, the
+/// layout of the committed models; crates/crane-ppo/REWARD.md says why).
+pub fn model_path(model: &str, task: TaskKind) -> std::path::PathBuf {
+    model_path_in(&models_dir(), model, task)
+}
+
+/// [`model_path`] under the models directory `models`.
+pub fn model_path_in(models: &std::path::Path, model: &str, task: TaskKind) -> std::path::PathBuf {
+    let dir = models.join(model);
+    let one = dir.join("model.ppo");
+    if one.is_file() {
+        one
+    } else {
+        dir.join(task.name()).join("model.ppo")
+    }
 }
 
 fn model_available(model: &str) -> Result<(), String> {
-    let p = model_path(model);
-    if p.is_file() {
+    let missing: Vec<String> = TaskKind::ALL
+        .iter()
+        .map(|&t| model_path(model, t))
+        .filter(|p| !p.is_file())
+        .map(|p| p.display().to_string())
+        .collect();
+    if missing.is_empty() {
         Ok(())
     } else {
         Err(format!(
-            "no model file {} (train it with the command in README.md, or set CRANE_MODELS)",
-            p.display()
+            "no model file {} (train it with the commands in results/models/README.md, or set \
+             CRANE_MODELS)",
+            missing.join(", ")
         ))
     }
 }
 
 fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, String> {
-    let path = model_path(model);
+    let path = model_path(model, s.task);
     let c = crane_ppo::PpoController::load(&path).map_err(|e| e.to_string())?;
     let trained_on = c
         .policy()
@@ -271,5 +291,32 @@ impl Registry {
             .iter()
             .filter(|e| (e.available)().is_ok())
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_is_one_policy_or_one_per_task() {
+        let root = std::env::temp_dir().join(format!("crane-models-{}", std::process::id()));
+        let per_task = root.join("m").join("unloading");
+        std::fs::create_dir_all(&per_task).unwrap();
+        // One policy per task: each task gets its own file.
+        assert_eq!(
+            model_path_in(&root, "m", TaskKind::Loading),
+            root.join("m/loading/model.ppo")
+        );
+        assert_eq!(
+            model_path_in(&root, "m", TaskKind::Unloading),
+            root.join("m/unloading/model.ppo")
+        );
+        // A `model.ppo` in the model directory serves both tasks.
+        std::fs::write(root.join("m/model.ppo"), b"x").unwrap();
+        for t in TaskKind::ALL {
+            assert_eq!(model_path_in(&root, "m", t), root.join("m/model.ppo"));
+        }
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }

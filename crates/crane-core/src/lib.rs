@@ -25,4 +25,5 @@ pub use glamx::DVec3;
 pub use planning::{Budget, Controller, ControllerStats, CtrlError, PathPlanner, Plan, PlanError};
 pub use scenario::{
     LidarSpec, Limits, PayloadSpec, RewardSpec, RopeSpec, Scenario, StartSurface, TargetRegion,
+    TaskKind,
 };

@@ -115,6 +115,19 @@ pub enum TaskKind {
     Unloading,
 }
 
+impl TaskKind {
+    /// Both kinds.
+    pub const ALL: [TaskKind; 2] = [TaskKind::Loading, TaskKind::Unloading];
+
+    /// The name used in scenario files (`loading`, `unloading`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Loading => "loading",
+            TaskKind::Unloading => "unloading",
+        }
+    }
+}
+
 /// The hoist rope: a chain of rigid links.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -241,6 +254,12 @@ pub struct RewardSpec {
     pub p4: f64,
     /// p5 > 0: the reward for reaching the target.
     pub p5: f64,
+    /// Also give `p4` when the episode ends because the swing exceeded theta_thr, the
+    /// paper's "maximum allowable swing angle" (default: false, collisions only). Without
+    /// it that ending costs nothing, and far from the target, where `p1 * 2^-|L|` is
+    /// about zero, ending early is as good as carrying on (crates/crane-ppo/REWARD.md).
+    #[serde(default)]
+    pub p4_on_swing_limit: bool,
 }
 
 /// The lidar on the hook.

@@ -37,9 +37,15 @@ struct Exp {
     /// Override reward p5 (reaching).
     #[arg(long)]
     p5: Option<f64>,
+    /// Give p4 also when the swing limit ends an episode.
+    #[arg(long)]
+    p4_swing: bool,
     /// Override N_step (episode length).
     #[arg(long)]
     max_steps: Option<u32>,
+    /// Override the largest boom-tip increment per control period (m).
+    #[arg(long)]
+    max_tip_step: Option<f64>,
     /// Validation episodes after training (0: none).
     #[arg(long, default_value_t = 50)]
     eval_episodes: u32,
@@ -49,6 +55,10 @@ struct Exp {
     /// Print each validation episode (outcome, payload at the end, highest payload z).
     #[arg(long)]
     verbose_eval: bool,
+    /// With `--verbose-eval`: also print every K-th trace sample (time, tip, payload,
+    /// swing) of each episode.
+    #[arg(long)]
+    trace_every: Option<usize>,
     /// Only validate every checkpoint in `<out>/checkpoints` (as `train-ppo` does to choose
     /// its model) and print the table.
     #[arg(long)]
@@ -90,8 +100,14 @@ fn main() -> ExitCode {
         if let Some(v) = exp.p5 {
             s.reward.p5 = v;
         }
+        if exp.p4_swing {
+            s.reward.p4_on_swing_limit = true;
+        }
         if let Some(v) = exp.max_steps {
             s.limits.max_steps = v;
+        }
+        if let Some(v) = exp.max_tip_step {
+            s.limits.max_tip_step_m = v;
         }
         if exp.constant_lr
             && let Some(toml::Value::Table(t)) = s.planners.get_mut("ppo")
@@ -190,6 +206,21 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
                 "episode {i}: {} after {} steps; target {:.2?}; payload at {:.2?}, highest z {top:.2}",
                 r.outcome, r.steps, target, last.payload
             );
+            if let Some(k) = exp.trace_every {
+                for t in r.trace.iter().step_by(k.max(1)) {
+                    println!(
+                        "  t {:5.1} tip {:6.2} {:6.2} {:6.2} payload {:6.2} {:6.2} {:6.2} swing {:4.1}",
+                        t.time_s,
+                        t.tip.x,
+                        t.tip.y,
+                        t.tip.z,
+                        t.payload.x,
+                        t.payload.y,
+                        t.payload.z,
+                        t.swing_deg
+                    );
+                }
+            }
         }
         *outcomes.entry(r.outcome.to_string()).or_default() += 1;
         errors.push(r.final_error_m);

@@ -86,9 +86,9 @@ pub struct Args {
     /// `[planners.ppo] anneal_lr` is true).
     #[arg(long)]
     pub anneal_lr: bool,
-    /// Discount factor.
-    #[arg(long, default_value_t = 0.99)]
-    pub gamma: f64,
+    /// Discount factor (default: the scenario's `[planners.ppo] gamma`, else 0.99).
+    #[arg(long)]
+    pub gamma: Option<f64>,
     /// GAE lambda.
     #[arg(long, default_value_t = 0.95)]
     pub gae_lambda: f64,
@@ -150,7 +150,7 @@ impl Args {
             minibatch_size: self.minibatch_size,
             learning_rate: self.learning_rate,
             anneal_lr: self.anneal_lr,
-            gamma: self.gamma,
+            gamma: self.gamma.unwrap_or(PpoConfig::default().gamma),
             gae_lambda: self.gae_lambda,
             clip_coef: self.clip_coef,
             vf_coef: self.vf_coef,
@@ -279,6 +279,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 && let Some(v) = scn_cfg.init_log_std
             {
                 cfg.init_log_std = v;
+            }
+            if args.gamma.is_none()
+                && let Some(v) = scn_cfg.gamma
+            {
+                cfg.gamma = v;
             }
             cfg.anneal_lr |= scn_cfg.anneal_lr.unwrap_or(false);
             cfg.validate()?;

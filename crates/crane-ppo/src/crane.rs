@@ -321,6 +321,8 @@ pub struct PpoScenarioConfig {
     /// Anneal the learning rate linearly to 0 over the run (default: none, the
     /// trainer's false).
     pub anneal_lr: Option<bool>,
+    /// Discount factor for this task (default: none, the trainer's 0.99).
+    pub gamma: Option<f64>,
     /// The training curriculum, if any (default: none).
     pub curriculum: Option<Curriculum>,
 }
@@ -344,6 +346,14 @@ impl PpoScenarioConfig {
             return Err(PpoError::Config {
                 field: format!("{}: [planners.ppo] init_log_std", scenario.source.display()),
                 problem: "must be finite".into(),
+            });
+        }
+        if let Some(g) = c.gamma
+            && !(g > 0.0 && g <= 1.0)
+        {
+            return Err(PpoError::Config {
+                field: format!("{}: [planners.ppo] gamma", scenario.source.display()),
+                problem: "must be in (0, 1]".into(),
             });
         }
         Ok(c)
@@ -407,6 +417,7 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
     ] {
         t.insert(k.into(), v.into());
     }
+    t.insert("p4_on_swing_limit".into(), r.p4_on_swing_limit.into());
     let l = &scenario.limits;
     t.insert("max_steps".into(), i64::from(l.max_steps).into());
     t.insert("theta_thr_deg".into(), l.theta_thr_deg.into());

@@ -320,6 +320,10 @@ fn the_crane_env_and_controller_work_together() {
         Some("loading_free")
     );
     assert!(info.contains_key("p5"));
+    assert_eq!(
+        info.get("p4_on_swing_limit").and_then(toml::Value::as_bool),
+        Some(s.reward.p4_on_swing_limit)
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -342,13 +346,14 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
         None
     );
     let table: toml::Table =
-        "init_log_std = -1.0\nanneal_lr = true\n[curriculum]\nreach_tol_m = [2.0, 1.0]\nadvance_success = 0.6\n"
+        "init_log_std = -1.0\nanneal_lr = true\ngamma = 0.995\n[curriculum]\nreach_tol_m = [2.0, 1.0]\nadvance_success = 0.6\n"
             .parse()
             .unwrap();
     s.planners.insert("ppo".into(), table.into());
     let pc = PpoScenarioConfig::from_scenario(&s).unwrap();
     assert_eq!(pc.init_log_std, Some(-1.0));
     assert_eq!(pc.anneal_lr, Some(true));
+    assert_eq!(pc.gamma, Some(0.995));
     let c = pc.curriculum.unwrap();
     assert_eq!(
         c,
@@ -367,6 +372,12 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("reach_tol_m") && e.contains("decrease"), "{e}");
+    let bad_gamma: toml::Table = "gamma = 1.5\n".parse().unwrap();
+    s.planners.insert("ppo".into(), bad_gamma.into());
+    let e = PpoScenarioConfig::from_scenario(&s)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gamma"), "{e}");
     let typo: toml::Table = "[curriculum]\nreach_tol = [1.0]\n".parse().unwrap();
     s.planners.insert("ppo".into(), typo.into());
     assert!(PpoScenarioConfig::from_scenario(&s).is_err());

@@ -242,7 +242,9 @@ impl Env {
             r.p1 * 2f64.powf(-obs.distance_m.min(1e3)),
             r.p2 * theta / thr,
             r.p3,
-            if matches!(outcome, Some(Outcome::Collision { .. })) {
+            if matches!(outcome, Some(Outcome::Collision { .. }))
+                || (r.p4_on_swing_limit && outcome == Some(Outcome::SwingLimit))
+            {
                 r.p4
             } else {
                 0.0

@@ -181,3 +181,36 @@ fn the_step_budget_truncates_the_episode() {
     assert!(last.truncated);
     assert_eq!(last.terminated, None);
 }
+
+/// Drags the resting column sideways until the swing limit ends the episode.
+fn drag_until_swing_limit(p4_on_swing_limit: bool) -> crane_sim::Step {
+    let mut s = (*common::scenario("loading_free")).clone();
+    s.reward.p4_on_swing_limit = p4_on_swing_limit;
+    let task = crane_core::Task::sample(std::sync::Arc::new(s), 3);
+    let mut e = crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env");
+    for _ in 0..100 {
+        let st = e.step(Action::TipDelta(DVec3::new(-0.25, 0.0, 0.0)));
+        if st.terminated.is_some() {
+            return st;
+        }
+    }
+    panic!("dragging the column 25 m did not end the episode");
+}
+
+#[test]
+fn the_swing_limit_costs_p4_only_when_the_scenario_says_so() {
+    let p4 = common::scenario("loading_free").reward.p4;
+    assert!(p4 < 0.0);
+    let with = drag_until_swing_limit(true);
+    assert_eq!(with.terminated, Some(Outcome::SwingLimit));
+    assert_eq!(with.info.reward_terms[3], p4);
+    let without = drag_until_swing_limit(false);
+    assert_eq!(without.terminated, Some(Outcome::SwingLimit));
+    assert_eq!(without.info.reward_terms[3], 0.0);
+    assert!(
+        (with.reward - without.reward - p4).abs() < 1e-9,
+        "{} vs {}",
+        with.reward,
+        without.reward
+    );
+}
