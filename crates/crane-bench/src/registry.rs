@@ -121,8 +121,13 @@ fn model_available(model: &str) -> Result<(), String> {
 }
 
 fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, String> {
-    let path = model_path(model, s.task);
-    let c = crane_ppo::PpoController::load(&path).map_err(|e| e.to_string())?;
+    ppo_at(&model_path(model, s.task), s)
+}
+
+/// The PPO controller of the checkpoint at `path` for scenario `s`, refusing a policy of
+/// the other task kind or one that reads another number of values.
+fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, String> {
+    let c = crane_ppo::PpoController::load(path).map_err(|e| e.to_string())?;
     let trained_on = c
         .policy()
         .env_info()
@@ -130,6 +135,18 @@ fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, String> {
         .or_else(|| c.policy().env_info().get("scenario"))
         .map(ToString::to_string)
         .unwrap_or_default();
+    // Checkpoints written before the task was recorded carry no `task`: accepted.
+    if let Some(trained) = c.policy().env_info().get("task").and_then(|v| v.as_str())
+        && trained != "mixed"
+        && trained != s.task.name()
+    {
+        return Err(format!(
+            "{} is a policy for {trained} scenarios; scenario `{}` is {}",
+            path.display(),
+            s.name,
+            s.task.name()
+        ));
+    }
     let want = c.layout().len(s);
     if want != c.policy().layout().len {
         return Err(format!(
@@ -318,5 +335,29 @@ mod tests {
             assert_eq!(model_path_in(&root, "m", t), root.join("m/model.ppo"));
         }
         std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn a_policy_of_one_task_is_refused_for_the_other() {
+        let loading = Scenario::by_name("loading_free").unwrap();
+        let unloading = Scenario::by_name("unloading_free").unwrap();
+        let committed = model_path("model1", TaskKind::Loading);
+        let mut ckpt = crane_ppo::Checkpoint::load(&committed).unwrap();
+        let path = std::env::temp_dir().join(format!("crane-task-{}.ppo", std::process::id()));
+        let mut run = |task: Option<&str>, s: &Scenario| {
+            match task {
+                Some(t) => ckpt.meta.env.insert("task".into(), t.into()),
+                None => ckpt.meta.env.remove("task"),
+            };
+            ckpt.save(&path).unwrap();
+            ppo_at(&path, s).map(|_| ()).map_err(|e| e.to_string())
+        };
+        assert_eq!(run(Some("loading"), &loading), Ok(()));
+        let err = run(Some("loading"), &unloading).unwrap_err();
+        assert!(err.contains("policy for loading"), "{err}");
+        assert_eq!(run(Some("mixed"), &unloading), Ok(()));
+        // Checkpoints from before the task was recorded are accepted.
+        assert_eq!(run(None, &unloading), Ok(()));
+        std::fs::remove_file(&path).unwrap();
     }
 }

@@ -260,6 +260,20 @@ pub struct RewardSpec {
     /// about zero, ending early is as good as carrying on (crates/crane-ppo/REWARD.md).
     #[serde(default)]
     pub p4_on_swing_limit: bool,
+    /// Give `p4` when the swing limit ends the episode before the payload has lifted off
+    /// its support (default: false): the rope leans because the crane pulls its resting
+    /// load sideways, a side pull, which crane operation forbids, not a swing. Implied by
+    /// `p4_on_swing_limit` (crates/crane-ppo/REWARD.md, session 4).
+    #[serde(default)]
+    pub p4_on_side_pull: bool,
+}
+
+impl RewardSpec {
+    /// Whether the swing limit ending an episode costs `p4`, given whether the payload
+    /// had lifted off by then.
+    pub fn p4_at_swing_limit(&self, lifted: bool) -> bool {
+        self.p4_on_swing_limit || (self.p4_on_side_pull && !lifted)
+    }
 }
 
 /// The lidar on the hook.

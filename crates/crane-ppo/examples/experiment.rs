@@ -40,6 +40,9 @@ struct Exp {
     /// Give p4 also when the swing limit ends an episode.
     #[arg(long)]
     p4_swing: bool,
+    /// Give p4 when the swing limit ends an episode before lift-off (a side pull).
+    #[arg(long)]
+    p4_side_pull: bool,
     /// Override N_step (episode length).
     #[arg(long)]
     max_steps: Option<u32>,
@@ -102,6 +105,9 @@ fn main() -> ExitCode {
         }
         if exp.p4_swing {
             s.reward.p4_on_swing_limit = true;
+        }
+        if exp.p4_side_pull {
+            s.reward.p4_on_side_pull = true;
         }
         if let Some(v) = exp.max_steps {
             s.limits.max_steps = v;

@@ -407,6 +407,7 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
         scenario.source.display().to_string().into(),
     );
     t.insert("layout".into(), layout.name().into());
+    t.insert("task".into(), scenario.task.name().into());
     let r = &scenario.reward;
     for (k, v) in [
         ("p1", r.p1),
@@ -418,6 +419,7 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
         t.insert(k.into(), v.into());
     }
     t.insert("p4_on_swing_limit".into(), r.p4_on_swing_limit.into());
+    t.insert("p4_on_side_pull".into(), r.p4_on_side_pull.into());
     let l = &scenario.limits;
     t.insert("max_steps".into(), i64::from(l.max_steps).into());
     t.insert("theta_thr_deg".into(), l.theta_thr_deg.into());
@@ -428,7 +430,8 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
 }
 
 /// [`env_info`] of a scenario mix: the first scenario's, with the names and files of all
-/// of them (`scenarios`, `sources`) when there are several.
+/// of them (`scenarios`, `sources`) when there are several, and `task` = `"mixed"` when
+/// they are not all of one task kind.
 pub fn mix_info(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> toml::Table {
     let Some(first) = scenarios.first() else {
         return toml::Table::new();
@@ -441,6 +444,9 @@ pub fn mix_info(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> toml::Table {
             .map(|s| toml::Value::from(s.source.display().to_string()));
         t.insert("scenarios".into(), toml::Value::Array(names.collect()));
         t.insert("sources".into(), toml::Value::Array(files.collect()));
+        if scenarios.iter().any(|s| s.task != first.task) {
+            t.insert("task".into(), "mixed".into());
+        }
     }
     t
 }

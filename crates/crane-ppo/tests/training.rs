@@ -324,6 +324,11 @@ fn the_crane_env_and_controller_work_together() {
         info.get("p4_on_swing_limit").and_then(toml::Value::as_bool),
         Some(s.reward.p4_on_swing_limit)
     );
+    assert_eq!(
+        info.get("p4_on_side_pull").and_then(toml::Value::as_bool),
+        Some(s.reward.p4_on_side_pull)
+    );
+    assert_eq!(info.get("task").and_then(|v| v.as_str()), Some("loading"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -509,4 +514,26 @@ fn a_scenario_mix_draws_each_episode_from_its_seed() {
         .err()
         .expect("different lidars");
     assert!(e.to_string().contains("same lidar"), "{e}");
+}
+
+/// A checkpoint records the task kind it was trained for, `mixed` for a mix of both.
+#[test]
+fn the_environment_description_records_the_task() {
+    let scene = |n: &str| Arc::new(Scenario::by_name(n).unwrap());
+    let task = |names: &[&str]| {
+        let mix: Vec<_> = names.iter().map(|n| scene(n)).collect();
+        let info = crane_ppo::mix_info(&mix, ObsLayout::Paper);
+        info.get("task")
+            .and_then(|v| v.as_str())
+            .map(str::to_string)
+    };
+    assert_eq!(task(&["unloading_free"]).as_deref(), Some("unloading"));
+    assert_eq!(
+        task(&["loading_lidar", "loading_free"]).as_deref(),
+        Some("loading")
+    );
+    assert_eq!(
+        task(&["loading_free", "unloading_free"]).as_deref(),
+        Some("mixed")
+    );
 }

@@ -243,7 +243,7 @@ impl Env {
             r.p2 * theta / thr,
             r.p3,
             if matches!(outcome, Some(Outcome::Collision { .. }))
-                || (r.p4_on_swing_limit && outcome == Some(Outcome::SwingLimit))
+                || (outcome == Some(Outcome::SwingLimit) && r.p4_at_swing_limit(self.lifted))
             {
                 r.p4
             } else {

@@ -183,9 +183,10 @@ fn the_step_budget_truncates_the_episode() {
 }
 
 /// Drags the resting column sideways until the swing limit ends the episode.
-fn drag_until_swing_limit(p4_on_swing_limit: bool) -> crane_sim::Step {
+fn drag_until_swing_limit(p4_on_swing_limit: bool, p4_on_side_pull: bool) -> crane_sim::Step {
     let mut s = (*common::scenario("loading_free")).clone();
     s.reward.p4_on_swing_limit = p4_on_swing_limit;
+    s.reward.p4_on_side_pull = p4_on_side_pull;
     let task = crane_core::Task::sample(std::sync::Arc::new(s), 3);
     let mut e = crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env");
     for _ in 0..100 {
@@ -197,14 +198,37 @@ fn drag_until_swing_limit(p4_on_swing_limit: bool) -> crane_sim::Step {
     panic!("dragging the column 25 m did not end the episode");
 }
 
+/// Lifts the tip 6 m, then pumps its swing by moving the tip back and forth at the
+/// pendulum's period, across the column, until the swing limit ends the episode.
+fn pump_until_swing_limit(p4_on_side_pull: bool) -> crane_sim::Step {
+    let mut s = (*common::scenario("loading_free")).clone();
+    s.reward.p4_on_side_pull = p4_on_side_pull;
+    let task = crane_core::Task::sample(std::sync::Arc::new(s), 3);
+    let mut e = crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env");
+    for _ in 0..30 {
+        let st = e.step(Action::TipDelta(DVec3::new(0.0, 0.0, 0.2)));
+        assert!(st.terminated.is_none(), "{:?}", st.terminated);
+    }
+    // Free-swing period about 4 s = 40 control periods: 20 one way, 20 back.
+    for k in 0..400 {
+        let dir = if (k / 20) % 2 == 0 { 0.1 } else { -0.1 };
+        let st = e.step(Action::TipDelta(DVec3::new(0.0, dir, 0.0)));
+        if st.terminated.is_some() {
+            return st;
+        }
+    }
+    panic!("pumping the swing for 40 s did not end the episode");
+}
+
 #[test]
 fn the_swing_limit_costs_p4_only_when_the_scenario_says_so() {
     let p4 = common::scenario("loading_free").reward.p4;
     assert!(p4 < 0.0);
-    let with = drag_until_swing_limit(true);
+    let with = drag_until_swing_limit(true, false);
     assert_eq!(with.terminated, Some(Outcome::SwingLimit));
+    assert!(!with.info.lifted, "the dragged column lifted off");
     assert_eq!(with.info.reward_terms[3], p4);
-    let without = drag_until_swing_limit(false);
+    let without = drag_until_swing_limit(false, false);
     assert_eq!(without.terminated, Some(Outcome::SwingLimit));
     assert_eq!(without.info.reward_terms[3], 0.0);
     assert!(
@@ -213,4 +237,13 @@ fn the_swing_limit_costs_p4_only_when_the_scenario_says_so() {
         with.reward,
         without.reward
     );
+    // A side pull (swing limit before lift-off) costs p4 with `p4_on_side_pull` ...
+    let side_pull = drag_until_swing_limit(false, true);
+    assert_eq!(side_pull.terminated, Some(Outcome::SwingLimit));
+    assert_eq!(side_pull.info.reward_terms[3], p4);
+    // ... and a swing of the lifted load does not.
+    let swing = pump_until_swing_limit(true);
+    assert_eq!(swing.terminated, Some(Outcome::SwingLimit));
+    assert!(swing.info.lifted);
+    assert_eq!(swing.info.reward_terms[3], 0.0);
 }
