@@ -137,7 +137,7 @@ fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, String> {
         .unwrap_or_default();
     // Checkpoints written before the task was recorded carry no `task`: accepted.
     if let Some(trained) = c.policy().env_info().get("task").and_then(|v| v.as_str())
-        && trained != "mixed"
+        && trained != crane_ppo::MIXED_TASK
         && trained != s.task.name()
     {
         return Err(format!(

@@ -429,9 +429,12 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
     t
 }
 
+/// The `task` that [`mix_info`] records for a mix of loading and unloading scenarios.
+pub const MIXED_TASK: &str = "mixed";
+
 /// [`env_info`] of a scenario mix: the first scenario's, with the names and files of all
-/// of them (`scenarios`, `sources`) when there are several, and `task` = `"mixed"` when
-/// they are not all of one task kind.
+/// of them (`scenarios`, `sources`) when there are several, and `task` = [`MIXED_TASK`]
+/// when they are not all of one task kind.
 pub fn mix_info(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> toml::Table {
     let Some(first) = scenarios.first() else {
         return toml::Table::new();
@@ -445,7 +448,7 @@ pub fn mix_info(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> toml::Table {
         t.insert("scenarios".into(), toml::Value::Array(names.collect()));
         t.insert("sources".into(), toml::Value::Array(files.collect()));
         if scenarios.iter().any(|s| s.task != first.task) {
-            t.insert("task".into(), "mixed".into());
+            t.insert("task".into(), MIXED_TASK.into());
         }
     }
     t

@@ -182,13 +182,18 @@ fn the_step_budget_truncates_the_episode() {
     assert_eq!(last.terminated, None);
 }
 
-/// Drags the resting column sideways until the swing limit ends the episode.
-fn drag_until_swing_limit(p4_on_swing_limit: bool, p4_on_side_pull: bool) -> crane_sim::Step {
+/// A `loading_free` episode whose reward gives p4 at the swing limit as the flags say.
+fn env_with(p4_on_swing_limit: bool, p4_on_side_pull: bool) -> crane_sim::Env {
     let mut s = (*common::scenario("loading_free")).clone();
     s.reward.p4_on_swing_limit = p4_on_swing_limit;
     s.reward.p4_on_side_pull = p4_on_side_pull;
     let task = crane_core::Task::sample(std::sync::Arc::new(s), 3);
-    let mut e = crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env");
+    crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env")
+}
+
+/// Drags the resting column sideways until the swing limit ends the episode.
+fn drag_until_swing_limit(p4_on_swing_limit: bool, p4_on_side_pull: bool) -> crane_sim::Step {
+    let mut e = env_with(p4_on_swing_limit, p4_on_side_pull);
     for _ in 0..100 {
         let st = e.step(Action::TipDelta(DVec3::new(-0.25, 0.0, 0.0)));
         if st.terminated.is_some() {
@@ -199,12 +204,10 @@ fn drag_until_swing_limit(p4_on_swing_limit: bool, p4_on_side_pull: bool) -> cra
 }
 
 /// Lifts the tip 6 m, then pumps its swing by moving the tip back and forth at the
-/// pendulum's period, across the column, until the swing limit ends the episode.
-fn pump_until_swing_limit(p4_on_side_pull: bool) -> crane_sim::Step {
-    let mut s = (*common::scenario("loading_free")).clone();
-    s.reward.p4_on_side_pull = p4_on_side_pull;
-    let task = crane_core::Task::sample(std::sync::Arc::new(s), 3);
-    let mut e = crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env");
+/// pendulum's period, across the column, until the swing limit ends the episode (p4 on a
+/// side pull only).
+fn pump_until_swing_limit() -> crane_sim::Step {
+    let mut e = env_with(false, true);
     for _ in 0..30 {
         let st = e.step(Action::TipDelta(DVec3::new(0.0, 0.0, 0.2)));
         assert!(st.terminated.is_none(), "{:?}", st.terminated);
@@ -242,7 +245,7 @@ fn the_swing_limit_costs_p4_only_when_the_scenario_says_so() {
     assert_eq!(side_pull.terminated, Some(Outcome::SwingLimit));
     assert_eq!(side_pull.info.reward_terms[3], p4);
     // ... and a swing of the lifted load does not.
-    let swing = pump_until_swing_limit(true);
+    let swing = pump_until_swing_limit();
     assert_eq!(swing.terminated, Some(Outcome::SwingLimit));
     assert!(swing.info.lifted);
     assert_eq!(swing.info.reward_terms[3], 0.0);
