@@ -274,6 +274,63 @@ impl RewardSpec {
     pub fn p4_at_swing_limit(&self, lifted: bool) -> bool {
         self.p4_on_swing_limit || (self.p4_on_side_pull && !lifted)
     }
+
+    /// Checks the signs of Table 2: p1, p5 >= 0 and p2, p3, p4 <= 0, all finite. The
+    /// error names the `reward.` field.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let signs = [
+            ("p1", self.p1, true),
+            ("p2", self.p2, false),
+            ("p3", self.p3, false),
+            ("p4", self.p4, false),
+            ("p5", self.p5, true),
+        ];
+        for (term, v, positive) in signs {
+            let ok = v.is_finite() && if positive { v >= 0.0 } else { v <= 0.0 };
+            if !ok {
+                let want = if positive { ">= 0" } else { "<= 0" };
+                return Err((
+                    format!("reward.{term}"),
+                    format!("must be {want} (paper, Table 2), found {v}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets one term from text, as a `[reward]` line would (`p1`..`p5`: a number;
+    /// `p4_on_swing_limit`, `p4_on_side_pull`: `true` or `false`), and checks the signs.
+    pub fn set(&mut self, term: &str, value: &str) -> Result<(), String> {
+        let number = || {
+            value
+                .parse::<f64>()
+                .map_err(|_| format!("reward.{term}: `{value}` is not a number"))
+        };
+        let flag = || {
+            value
+                .parse::<bool>()
+                .map_err(|_| format!("reward.{term}: `{value}` is not true or false"))
+        };
+        let mut r = *self;
+        match term {
+            "p1" => r.p1 = number()?,
+            "p2" => r.p2 = number()?,
+            "p3" => r.p3 = number()?,
+            "p4" => r.p4 = number()?,
+            "p5" => r.p5 = number()?,
+            "p4_on_swing_limit" => r.p4_on_swing_limit = flag()?,
+            "p4_on_side_pull" => r.p4_on_side_pull = flag()?,
+            _ => {
+                return Err(format!(
+                    "unknown reward term `{term}` (p1..p5, p4_on_swing_limit, p4_on_side_pull)"
+                ));
+            }
+        }
+        r.check()
+            .map_err(|(field, problem)| format!("{field}: {problem}"))?;
+        *self = r;
+        Ok(())
+    }
 }
 
 /// The lidar on the hook.
@@ -477,20 +534,8 @@ impl Validator<'_> {
         if f.lidar.azimuths == 0 && !f.lidar.down_ray {
             return Err(self.err("lidar.azimuths", "the lidar needs at least one ray"));
         }
-        let r = &f.reward;
-        let signs = [
-            ("reward.p1", r.p1, true),
-            ("reward.p2", r.p2, false),
-            ("reward.p3", r.p3, false),
-            ("reward.p4", r.p4, false),
-            ("reward.p5", r.p5, true),
-        ];
-        for (field, v, positive) in signs {
-            let ok = v.is_finite() && if positive { v >= 0.0 } else { v <= 0.0 };
-            if !ok {
-                let want = if positive { ">= 0" } else { "<= 0" };
-                return Err(self.err(field, format!("must be {want} (paper, Table 2), found {v}")));
-            }
+        if let Err((field, problem)) = f.reward.check() {
+            return Err(self.err(&field, problem));
         }
         if f.target.half_extents.iter().any(|h| !(*h >= 0.0)) {
             return Err(self.err("target.half_extents", "must not be negative"));

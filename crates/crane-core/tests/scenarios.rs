@@ -70,6 +70,36 @@ fn negative_mass_is_refused() {
 }
 
 #[test]
+fn a_reward_of_the_wrong_sign_is_refused() {
+    let (msg, _) = error_after_edit(|t| t.replace("p2 = -0.01", "p2 = 0.01"));
+    assert_names(&msg, "reward.p2");
+    assert!(msg.contains("<= 0"), "{msg}");
+}
+
+#[test]
+fn one_reward_term_is_set_from_text_and_checked() {
+    let s = Scenario::by_name("unloading_free").expect("shipped");
+    let mut r = s.reward;
+    r.set("p5", "500").expect("p5 = 500");
+    assert_eq!(r.p5, 500.0);
+    r.set("p4_on_side_pull", "true").expect("flag");
+    assert!(r.p4_on_side_pull);
+    // Refused edits leave the spec as it was.
+    let before = r;
+    for (term, value, says) in [
+        ("p2", "0.5", "<= 0"),
+        ("p5", "-1", ">= 0"),
+        ("p5", "much", "not a number"),
+        ("p4_on_swing_limit", "yes", "not true or false"),
+        ("p6", "1", "unknown reward term"),
+    ] {
+        let e = r.set(term, value).expect_err(term);
+        assert!(e.contains(says), "{term}={value}: {e}");
+    }
+    assert_eq!(r, before);
+}
+
+#[test]
 fn target_outside_reach_is_refused() {
     let (msg, _) =
         error_after_edit(|t| t.replace("center = [-3.5, 7.5, 0.4]", "center = [-3.5, 14.0, 0.4]"));

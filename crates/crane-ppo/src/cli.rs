@@ -133,6 +133,31 @@ pub struct Args {
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
+    /// Reward terms that replace the training scenarios' `[reward]` values, as
+    /// `TERM=VALUE`, comma-separated or repeated (`p1`..`p5`, `p4_on_swing_limit`,
+    /// `p4_on_side_pull`; the signs of Table 2 are checked). The checkpoint records the
+    /// reward trained with; give the same on `--resume`.
+    #[arg(long, value_delimiter = ',', value_name = "TERM=VALUE")]
+    pub reward: Vec<String>,
+}
+
+/// Applies `--reward` terms to every scenario of a training mix.
+pub fn apply_reward_overrides(terms: &[String], mix: &mut [Scenario]) -> Result<(), PpoError> {
+    for t in terms {
+        let (term, value) = t.split_once('=').ok_or_else(|| PpoError::Config {
+            field: "reward".into(),
+            problem: format!("`{t}` is not TERM=VALUE"),
+        })?;
+        for s in mix.iter_mut() {
+            s.reward
+                .set(term.trim(), value.trim())
+                .map_err(|problem| PpoError::Config {
+                    field: "reward".into(),
+                    problem,
+                })?;
+        }
+    }
+    Ok(())
 }
 
 fn parse_layout(s: &str) -> Result<ObsLayout, String> {
@@ -204,13 +229,12 @@ pub fn load_scenarios(names: &[String]) -> Result<Vec<Scenario>, PpoError> {
 /// Trains as `args` say, reporting progress on stderr. `scenarios` overrides `--scenario`
 /// (examples use this to train on modified scenarios).
 pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, PpoError> {
-    let mix: Vec<Arc<Scenario>> = match scenarios {
+    let mut mix = match scenarios {
         Some(s) => s,
         None => load_scenarios(&args.scenario)?,
-    }
-    .into_iter()
-    .map(Arc::new)
-    .collect();
+    };
+    apply_reward_overrides(&args.reward, &mut mix)?;
+    let mix: Vec<Arc<Scenario>> = mix.into_iter().map(Arc::new).collect();
     mix_len(&mix, args.layout)?;
     let scenario = Arc::clone(&mix[0]);
     let io = |path: &Path| {

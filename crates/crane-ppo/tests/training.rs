@@ -432,10 +432,25 @@ fn the_command_line_writes_its_outputs_and_resumes() {
     argv.push(out.display().to_string());
     let mut first = argv.clone();
     first.extend(["--steps".into(), "128".into()]);
+    // A reward term given on the command line that is not TERM=VALUE, or has the wrong
+    // sign, is refused before training.
+    for bad in ["p5", "p3=0.5"] {
+        let mut a = first.clone();
+        a.extend(["--reward".into(), bad.into()]);
+        let e = run(&Args::try_parse_from(&a).unwrap(), None).unwrap_err();
+        assert!(e.to_string().contains("reward"), "{bad}: {e}");
+        assert!(!out.join("model.ppo").exists());
+    }
+    first.extend(["--reward".into(), "p5=321,p4_on_side_pull=false".into()]);
     let args = Args::try_parse_from(&first).unwrap();
     assert_eq!(args.layout, ObsLayout::Paper);
     let sum = run(&args, None).unwrap();
     assert_eq!(sum.steps, 128);
+    // The checkpoint records the reward it was trained with, not the file's (loading_free
+    // has p5 = 500 and the side-pull penalty on).
+    let env = Checkpoint::load(&out.join("model.ppo")).unwrap().meta.env;
+    assert_eq!(env["p5"].as_float(), Some(321.0));
+    assert_eq!(env["p4_on_side_pull"].as_bool(), Some(false));
     assert!(sum.steps_per_s > 0.0);
     for f in [
         "model.ppo",
