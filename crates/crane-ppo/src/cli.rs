@@ -160,6 +160,37 @@ pub fn apply_reward_overrides(terms: &[String], mix: &mut [Scenario]) -> Result<
     Ok(())
 }
 
+/// Refuses to resume a run under another reward than the checkpoint was trained with
+/// (a `--reward` left out or changed): each reward term the checkpoint records must
+/// equal the first training scene's.
+fn expect_same_reward(env: &toml::Table, scenario: &Scenario, path: &Path) -> Result<(), PpoError> {
+    let now = crate::env_info(scenario, ObsLayout::Paper);
+    let terms = [
+        "p1",
+        "p2",
+        "p3",
+        "p4",
+        "p5",
+        "p4_on_swing_limit",
+        "p4_on_side_pull",
+    ];
+    for term in terms {
+        if let (Some(was), Some(is)) = (env.get(term), now.get(term))
+            && was != is
+        {
+            return Err(PpoError::Config {
+                field: "reward".into(),
+                problem: format!(
+                    "{} was trained with {term} = {was}, the training scenes now give {is}; \
+                     resume with the same scenes and --reward",
+                    path.display()
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 fn parse_layout(s: &str) -> Result<ObsLayout, String> {
     s.parse().map_err(|e: PpoError| e.to_string())
 }
@@ -275,6 +306,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
         Some(path) => {
             let ckpt = Checkpoint::load(path)?;
             ckpt.expect_layout(&layout, path)?;
+            expect_same_reward(&ckpt.meta.env, &scenario, path)?;
             let mut cfg = ckpt.meta.config.clone();
             cfg.threads = args.threads;
             let ckpt = Checkpoint {

@@ -470,6 +470,10 @@ fn the_command_line_writes_its_outputs_and_resumes() {
         "--resume".into(),
         out.join("checkpoints/step_128.ppo").display().to_string(),
     ]);
+    // Resuming without the reward the run was trained with is refused.
+    let e = run(&Args::try_parse_from(&resume).unwrap(), None).unwrap_err();
+    assert!(e.to_string().contains("p5 = 321"), "{e}");
+    resume.extend(["--reward".into(), "p5=321,p4_on_side_pull=false".into()]);
     let sum = run(&Args::try_parse_from(&resume).unwrap(), None).unwrap();
     assert_eq!(sum.steps, 64);
     let m = Checkpoint::load(&out.join("model.ppo")).unwrap();
