@@ -136,7 +136,7 @@ pub struct Args {
     /// Reward terms that replace the training scenarios' `[reward]` values, as
     /// `TERM=VALUE`, comma-separated or repeated (`p1`..`p5`, `p4_on_swing_limit`,
     /// `p4_on_side_pull`; the signs of Table 2 are checked). The checkpoint records the
-    /// reward trained with; give the same on `--resume`.
+    /// reward trained with, and `--resume` refuses another (give the same terms again).
     #[arg(long, value_delimiter = ',', value_name = "TERM=VALUE")]
     pub reward: Vec<String>,
 }
