@@ -164,19 +164,9 @@ pub fn apply_reward_overrides(terms: &[String], mix: &mut [Scenario]) -> Result<
 /// (a `--reward` left out or changed): each reward term the checkpoint records must
 /// equal the first training scene's.
 fn expect_same_reward(env: &toml::Table, scenario: &Scenario, path: &Path) -> Result<(), PpoError> {
-    let now = crate::env_info(scenario, ObsLayout::Paper);
-    let terms = [
-        "p1",
-        "p2",
-        "p3",
-        "p4",
-        "p5",
-        "p4_on_swing_limit",
-        "p4_on_side_pull",
-    ];
-    for term in terms {
-        if let (Some(was), Some(is)) = (env.get(term), now.get(term))
-            && was != is
+    for (term, is) in crate::crane::reward_info(&scenario.reward) {
+        if let Some(was) = env.get(term)
+            && *was != is
         {
             return Err(PpoError::Config {
                 field: "reward".into(),

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use crane_core::{
     Action, Controller, ControllerStats, CtrlError, DVec3, Observation, Outcome, PAPER_OBS_LEN,
-    Plan, Scenario, Task,
+    Plan, RewardSpec, Scenario, Task,
 };
 use crane_sim::{Env, SimConfig};
 use serde::{Deserialize, Serialize};
@@ -408,18 +408,9 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
     );
     t.insert("layout".into(), layout.name().into());
     t.insert("task".into(), scenario.task.name().into());
-    let r = &scenario.reward;
-    for (k, v) in [
-        ("p1", r.p1),
-        ("p2", r.p2),
-        ("p3", r.p3),
-        ("p4", r.p4),
-        ("p5", r.p5),
-    ] {
-        t.insert(k.into(), v.into());
+    for (k, v) in reward_info(&scenario.reward) {
+        t.insert(k.into(), v);
     }
-    t.insert("p4_on_swing_limit".into(), r.p4_on_swing_limit.into());
-    t.insert("p4_on_side_pull".into(), r.p4_on_side_pull.into());
     let l = &scenario.limits;
     t.insert("max_steps".into(), i64::from(l.max_steps).into());
     t.insert("theta_thr_deg".into(), l.theta_thr_deg.into());
@@ -427,6 +418,19 @@ pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
     t.insert("control_period_s".into(), l.control_period_s.into());
     t.insert("max_tip_step_m".into(), l.max_tip_step_m.into());
     t
+}
+
+/// The reward terms as [`env_info`] records them, by `[reward]` key.
+pub(crate) fn reward_info(r: &RewardSpec) -> [(&'static str, toml::Value); 7] {
+    [
+        ("p1", r.p1.into()),
+        ("p2", r.p2.into()),
+        ("p3", r.p3.into()),
+        ("p4", r.p4.into()),
+        ("p5", r.p5.into()),
+        ("p4_on_swing_limit", r.p4_on_swing_limit.into()),
+        ("p4_on_side_pull", r.p4_on_side_pull.into()),
+    ]
 }
 
 /// The `task` that [`mix_info`] records for a mix of loading and unloading scenarios.
