@@ -130,6 +130,10 @@ pub struct Args {
     /// With `--reach-curriculum`: training steps after which a stage ends anyway.
     #[arg(long)]
     pub curriculum_max_stage_steps: Option<u64>,
+    /// With `--reach-curriculum`: the swing term r2 counts from this stage on (0-based;
+    /// 0 before it). Without it r2 counts from the start.
+    #[arg(long)]
+    pub curriculum_swing_from_stage: Option<u32>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -282,6 +286,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             advance_success: args.curriculum_success,
             min_episodes: args.curriculum_episodes,
             max_stage_steps: args.curriculum_max_stage_steps,
+            swing_from_stage: args.curriculum_swing_from_stage,
         };
         Some(c)
     } else {
@@ -375,7 +380,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
     let mut stage_start = start_steps;
     if let Some(c) = &curriculum {
         let tol = c.tol(stage, &scenario);
-        trainer.envs_mut().for_each(|e| e.set_reach_tol(tol));
+        let swing = c.swing_term(stage);
+        trainer.envs_mut().for_each(|e| {
+            e.set_reach_tol(tol);
+            e.set_swing_term(swing);
+        });
     }
     while trainer.steps_done() < total {
         let it = trainer.iterate(total)?;
@@ -401,9 +410,18 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 stage += 1;
                 trainer.set_stage(stage as u32);
                 let tol = c.tol(stage, &scenario);
-                trainer.envs_mut().for_each(|e| e.set_reach_tol(tol));
+                let swing = c.swing_term(stage);
+                trainer.envs_mut().for_each(|e| {
+                    e.set_reach_tol(tol);
+                    e.set_swing_term(swing);
+                });
                 let line = format!(
-                    "curriculum: stage {stage}, reach tolerance {tol} m from step {} ({})",
+                    "curriculum: stage {stage}, reach tolerance {tol} m{} from step {} ({})",
+                    if c.swing_from_stage == Some(stage as u32) {
+                        ", swing term on"
+                    } else {
+                        ""
+                    },
                     it.steps_done,
                     if succeeded {
                         "success rate reached"

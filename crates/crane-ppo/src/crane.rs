@@ -115,6 +115,7 @@ pub struct CraneEnv {
     base: Vec<Arc<Scenario>>,
     current: usize,
     tol: Option<f64>,
+    swing_term: bool,
     layout: ObsLayout,
     len: usize,
     last_outcome: Option<Outcome>,
@@ -142,6 +143,7 @@ impl CraneEnv {
             base: scenarios.to_vec(),
             current: 0,
             tol: None,
+            swing_term: true,
             layout,
             len,
             last_outcome: None,
@@ -170,6 +172,12 @@ impl CraneEnv {
     /// rest of the scenarios stays as given.
     pub fn set_reach_tol(&mut self, tol_m: f64) {
         self.tol = Some(tol_m);
+    }
+
+    /// Whether the swing term r2 (`p2 * theta / theta_thr`) counts, from the next episode
+    /// on (a curriculum stage; the term is 0 while off). The rest of the reward stays.
+    pub fn set_swing_term(&mut self, on: bool) {
+        self.swing_term = on;
     }
 
     /// The reach tolerance of the current episode (m).
@@ -241,13 +249,19 @@ impl PpoEnv for CraneEnv {
             0
         };
         let i = self.current;
-        if let Some(tol) = self.tol
-            && tol != self.reach_tol()
-        {
+        let tol = self.tol.unwrap_or(self.base[i].limits.reach_tol_m);
+        let p2 = if self.swing_term {
+            self.base[i].reward.p2
+        } else {
+            0.0
+        };
+        let now = self.envs[i].scenario();
+        if tol != now.limits.reach_tol_m || p2 != now.reward.p2 {
             let mut s = (*self.base[i]).clone();
             s.limits.reach_tol_m = tol;
+            s.reward.p2 = p2;
             let task = Task::sample(Arc::new(s), seed);
-            // The scenario was validated and only the tolerance changed: the task's target
+            // The scenario was validated and only the tolerance or p2 changed: the task's target
             // is reachable, so building cannot fail on it; keep the old env if it does.
             if let Ok(env) = Env::new(task, SimConfig::default()) {
                 self.envs[i] = env;
@@ -301,6 +315,11 @@ pub struct Curriculum {
     /// several scenes the success rate of a stage can hover below `advance_success`.
     #[serde(default)]
     pub max_stage_steps: Option<u64>,
+    /// The swing term r2 counts from this stage on and is 0 before it (default: none, it
+    /// counts throughout). A heavy swing penalty from the first step can keep a run from
+    /// ever finding the first stage's successes (crates/crane-ppo/REWARD.md, session 6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swing_from_stage: Option<u32>,
 }
 
 fn default_advance() -> f64 {
@@ -380,6 +399,17 @@ impl Curriculum {
             }
             prev = t;
         }
+        if let Some(k) = self.swing_from_stage
+            && k as usize > self.reach_tol_m.len()
+        {
+            return Err(PpoError::Config {
+                field: "curriculum.swing_from_stage".into(),
+                problem: format!(
+                    "stage {k} does not exist: the curriculum has stages 0..={}",
+                    self.reach_tol_m.len()
+                ),
+            });
+        }
         if !(self.advance_success > 0.0 && self.advance_success <= 1.0) {
             return Err(PpoError::Config {
                 field: "curriculum.advance_success".into(),
@@ -387,6 +417,11 @@ impl Curriculum {
             });
         }
         Ok(())
+    }
+
+    /// Whether the swing term counts at stage `stage`.
+    pub fn swing_term(&self, stage: usize) -> bool {
+        self.swing_from_stage.is_none_or(|k| stage >= k as usize)
     }
 
     /// The reach tolerance of stage `stage` (the scenario's own after the last).

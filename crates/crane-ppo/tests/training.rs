@@ -367,7 +367,12 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
             advance_success: 0.6,
             min_episodes: 100,
             max_stage_steps: None,
+            swing_from_stage: None,
         }
+    );
+    assert!(
+        c.swing_term(0),
+        "without swing_from_stage r2 counts from the start"
     );
     assert_eq!(c.tol(1, &s), 1.0);
     assert_eq!(c.tol(2, &s), s.limits.reach_tol_m);
@@ -399,6 +404,55 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
     );
     env.reset(2, &mut obs);
     assert_eq!(env.reach_tol(), 1.5);
+}
+
+/// A curriculum that switches the swing term on at a stage: while it is off the reward is
+/// exactly that of the scene with `p2 = 0`, from the next episode on, and it differs once
+/// the rope leans; a stage that does not exist is refused.
+#[test]
+fn the_swing_term_is_switched_by_the_curriculum_at_reset() {
+    let s = Arc::new(Scenario::by_name("loading_free").unwrap());
+    let mut no_p2 = (*s).clone();
+    no_p2.reward.p2 = 0.0;
+    let no_p2 = Arc::new(no_p2);
+    let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
+    let mut plain = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
+    let mut zero = CraneEnv::new(no_p2, ObsLayout::Paper).unwrap();
+    let mut obs = [0.0f32; 10];
+    let run = |e: &mut CraneEnv, obs: &mut [f32]| -> Vec<f32> {
+        e.reset(7, obs);
+        // Up and sideways: the rope leans, so r2 is not 0 in the scene's own reward.
+        (0..20)
+            .map(|_| e.step(&[0.6, -0.4, 0.8], obs).reward)
+            .collect()
+    };
+    env.set_swing_term(false);
+    let full = run(&mut plain, &mut obs);
+    let without = run(&mut zero, &mut obs);
+    assert_ne!(
+        full, without,
+        "the swing term must change the reward of this motion"
+    );
+    assert_eq!(run(&mut env, &mut obs), without, "swing term off = p2 of 0");
+    env.set_swing_term(true);
+    assert_eq!(
+        run(&mut env, &mut obs),
+        full,
+        "swing term on again = the scene's p2"
+    );
+
+    let mut c = crane_ppo::Curriculum {
+        reach_tol_m: vec![2.0, 1.0],
+        advance_success: 0.7,
+        min_episodes: 100,
+        max_stage_steps: None,
+        swing_from_stage: Some(1),
+    };
+    assert!(!c.swing_term(0) && c.swing_term(1) && c.swing_term(2));
+    c.validate(&s).unwrap();
+    c.swing_from_stage = Some(3);
+    let e = c.validate(&s).unwrap_err().to_string();
+    assert!(e.contains("swing_from_stage"), "{e}");
 }
 
 /// `train-ppo`'s code path end to end on a tiny run: the output files, the refusal to
