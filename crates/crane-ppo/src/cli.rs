@@ -278,6 +278,12 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
     }
     let layout = args.layout.info(&scenario);
     let scn_cfg = PpoScenarioConfig::from_scenario(&scenario)?;
+    if args.curriculum_swing_from_stage.is_some() && args.reach_curriculum.is_empty() {
+        return Err(PpoError::Config {
+            field: "curriculum_swing_from_stage".into(),
+            problem: "needs --reach-curriculum (the stages it counts)".into(),
+        });
+    }
     let curriculum = if args.no_curriculum {
         None
     } else if !args.reach_curriculum.is_empty() {

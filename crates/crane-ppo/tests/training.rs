@@ -495,6 +495,28 @@ fn the_command_line_writes_its_outputs_and_resumes() {
         assert!(e.to_string().contains("reward"), "{bad}: {e}");
         assert!(!out.join("model.ppo").exists());
     }
+    // A swing-term stage without the stages it counts, or past the last one, is refused.
+    for (extra, want) in [
+        (
+            &["--curriculum-swing-from-stage", "1"][..],
+            "--reach-curriculum",
+        ),
+        (
+            &[
+                "--reach-curriculum",
+                "2",
+                "--curriculum-swing-from-stage",
+                "2",
+            ][..],
+            "swing_from_stage",
+        ),
+    ] {
+        let mut a = first.clone();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        let e = run(&Args::try_parse_from(&a).unwrap(), None).unwrap_err();
+        assert!(e.to_string().contains(want), "{extra:?}: {e}");
+        assert!(!out.join("model.ppo").exists());
+    }
     first.extend(["--reward".into(), "p5=321,p4_on_side_pull=false".into()]);
     let args = Args::try_parse_from(&first).unwrap();
     assert_eq!(args.layout, ObsLayout::Paper);
