@@ -185,6 +185,23 @@ fn expect_same_reward(env: &toml::Table, scenario: &Scenario, path: &Path) -> Re
     Ok(())
 }
 
+/// Sets curriculum stage `stage` (its reach tolerance and whether the swing term counts) on
+/// every environment, from their next episodes on; returns the stage's tolerance.
+fn apply_stage(
+    trainer: &mut Trainer<CraneEnv>,
+    c: &Curriculum,
+    stage: usize,
+    scenario: &Scenario,
+) -> f64 {
+    let tol = c.tol(stage, scenario);
+    let swing = c.swing_term(stage);
+    trainer.envs_mut().for_each(|e| {
+        e.set_reach_tol(tol);
+        e.set_swing_term(swing);
+    });
+    tol
+}
+
 fn parse_layout(s: &str) -> Result<ObsLayout, String> {
     s.parse().map_err(|e: PpoError| e.to_string())
 }
@@ -385,12 +402,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
     // The step at which the current stage began (a resumed run counts from its start).
     let mut stage_start = start_steps;
     if let Some(c) = &curriculum {
-        let tol = c.tol(stage, &scenario);
-        let swing = c.swing_term(stage);
-        trainer.envs_mut().for_each(|e| {
-            e.set_reach_tol(tol);
-            e.set_swing_term(swing);
-        });
+        apply_stage(&mut trainer, c, stage, &scenario);
     }
     while trainer.steps_done() < total {
         let it = trainer.iterate(total)?;
@@ -415,12 +427,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 stage_start = it.steps_done;
                 stage += 1;
                 trainer.set_stage(stage as u32);
-                let tol = c.tol(stage, &scenario);
-                let swing = c.swing_term(stage);
-                trainer.envs_mut().for_each(|e| {
-                    e.set_reach_tol(tol);
-                    e.set_swing_term(swing);
-                });
+                let tol = apply_stage(&mut trainer, c, stage, &scenario);
                 let line = format!(
                     "curriculum: stage {stage}, reach tolerance {tol} m{} from step {} ({})",
                     if c.swing_from_stage == Some(stage as u32) {
