@@ -56,6 +56,35 @@ pub struct StaticScene {
 }
 
 impl StaticScene {
+    /// Scales the heights of the obstacles (kind [`SceneKind::Obstacle`]) by `scale`
+    /// about the ground: every height `z` of a box or cylinder becomes `scale * z`, so a
+    /// scanner standing on a desk stays on it. Meshes, the environment, the truck and the
+    /// ground are left as they are. Boxes and cylinders of a scenario stand upright (a
+    /// box turns about z only), so their vertical half extent is the shape's own. Returns
+    /// how many items were scaled. For training curricula: a lower obstacle first.
+    pub fn scale_obstacle_heights(&mut self, scale: f64) -> usize {
+        let s = scale as f32;
+        let mut n = 0;
+        for item in self
+            .items
+            .iter_mut()
+            .filter(|i| i.kind == SceneKind::Obstacle)
+        {
+            let shape = if let Some(b) = item.shape.as_cuboid() {
+                let h = b.half_extents;
+                SharedShape::cuboid(h.x, h.y, h.z * s)
+            } else if let Some(c) = item.shape.as_cylinder() {
+                SharedShape::cylinder(c.half_height * s, c.radius)
+            } else {
+                continue;
+            };
+            item.shape = shape;
+            item.pose.translation.z *= s;
+            n += 1;
+        }
+        n
+    }
+
     /// Items of one kind.
     pub fn of_kind(&self, kind: SceneKind) -> impl Iterator<Item = &SceneItem> {
         self.items.iter().filter(move |i| i.kind == kind)

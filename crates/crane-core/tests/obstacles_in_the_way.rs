@@ -55,3 +55,65 @@ fn free_scenes_have_no_obstacles() {
         assert_eq!(blocked_share(name), 0.0, "{name}");
     }
 }
+
+/// Lowest and highest z of every obstacle of `s`, in file order.
+fn obstacle_spans(s: &Scenario) -> Vec<(String, f32, f32)> {
+    s.scene
+        .of_kind(SceneKind::Obstacle)
+        .map(|o| {
+            let b = o.shape.compute_aabb(&o.pose);
+            (o.name.clone(), b.mins.z, b.maxs.z)
+        })
+        .collect()
+}
+
+#[test]
+fn obstacle_heights_scale_about_the_ground() {
+    let mut s = Scenario::by_name("unloading_lidar").expect("scenario");
+    let before = obstacle_spans(&s);
+    let others: Vec<_> = s
+        .scene
+        .items
+        .iter()
+        .filter(|i| i.kind != SceneKind::Obstacle)
+        .map(|i| (i.name.clone(), i.shape.compute_aabb(&i.pose)))
+        .collect();
+    let probe = parry3d::shape::Ball::new(0.01);
+    let at = glamx::Pose3::from_parts(glamx::Vec3::new(-4.3, 4.0, 1.2), glamx::Quat::IDENTITY);
+    assert_eq!(s.scene.intersecting(&probe, &at), ["lidar_scanner_1"]);
+    assert_eq!(
+        s.scene.scale_obstacle_heights(0.6),
+        3,
+        "desk and two scanners"
+    );
+    let after = obstacle_spans(&s);
+    for ((name, lo, hi), (name2, lo2, hi2)) in before.iter().zip(&after) {
+        assert_eq!(name, name2);
+        assert!(
+            (lo2 - 0.6 * lo).abs() < 1e-5,
+            "{name}: bottom {lo} -> {lo2}"
+        );
+        assert!((hi2 - 0.6 * hi).abs() < 1e-5, "{name}: top {hi} -> {hi2}");
+    }
+    // The scanners still stand on the desk (desk top = scanner bottom = 0.6 m).
+    assert!((after[0].2 - 0.6).abs() < 1e-5 && (after[1].1 - 0.6).abs() < 1e-5);
+    assert!(
+        (after[1].2 - 0.9).abs() < 1e-5,
+        "scanner top 1.5 m -> 0.9 m"
+    );
+    // Nothing else moved.
+    let others_after: Vec<_> = s
+        .scene
+        .items
+        .iter()
+        .filter(|i| i.kind != SceneKind::Obstacle)
+        .map(|i| (i.name.clone(), i.shape.compute_aabb(&i.pose)))
+        .collect();
+    assert_eq!(others.len(), others_after.len());
+    for ((n, a), (n2, b)) in others.iter().zip(&others_after) {
+        assert_eq!(n, n2);
+        assert_eq!((a.mins, a.maxs), (b.mins, b.maxs), "{n} moved");
+    }
+    // The point that was inside the taller scanner is free now.
+    assert!(s.scene.intersecting(&probe, &at).is_empty());
+}

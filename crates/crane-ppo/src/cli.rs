@@ -134,6 +134,11 @@ pub struct Args {
     /// 0 before it). Without it r2 counts from the start.
     #[arg(long)]
     pub curriculum_swing_from_stage: Option<u32>,
+    /// With `--reach-curriculum`: obstacle height scale of each stage, comma-separated,
+    /// one per stage, in (0, 1] (boxes and cylinders scaled about the ground; the final
+    /// stage has the scenes' own obstacles). Without it the obstacles are as given.
+    #[arg(long, value_delimiter = ',')]
+    pub curriculum_obstacle_scale: Vec<f64>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -185,8 +190,9 @@ fn expect_same_reward(env: &toml::Table, scenario: &Scenario, path: &Path) -> Re
     Ok(())
 }
 
-/// Sets curriculum stage `stage` (its reach tolerance and whether the swing term counts) on
-/// every environment, from their next episodes on; returns the stage's tolerance.
+/// Sets curriculum stage `stage` (its reach tolerance, whether the swing term counts and
+/// the obstacle heights) on every environment, from their next episodes on; returns the
+/// stage's tolerance.
 fn apply_stage(
     trainer: &mut Trainer<CraneEnv>,
     c: &Curriculum,
@@ -195,9 +201,11 @@ fn apply_stage(
 ) -> f64 {
     let tol = c.tol(stage, scenario);
     let swing = c.swing_term(stage);
+    let scale = c.obstacle_scale(stage);
     trainer.envs_mut().for_each(|e| {
         e.set_reach_tol(tol);
         e.set_swing_term(swing);
+        e.set_obstacle_scale(scale);
     });
     tol
 }
@@ -301,6 +309,12 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             problem: "needs --reach-curriculum (the stages it counts)".into(),
         });
     }
+    if !args.curriculum_obstacle_scale.is_empty() && args.reach_curriculum.is_empty() {
+        return Err(PpoError::Config {
+            field: "curriculum_obstacle_scale".into(),
+            problem: "needs --reach-curriculum (the stages it scales)".into(),
+        });
+    }
     let curriculum = if args.no_curriculum {
         None
     } else if !args.reach_curriculum.is_empty() {
@@ -310,6 +324,8 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             min_episodes: args.curriculum_episodes,
             max_stage_steps: args.curriculum_max_stage_steps,
             swing_from_stage: args.curriculum_swing_from_stage,
+            obstacle_scale: (!args.curriculum_obstacle_scale.is_empty())
+                .then(|| args.curriculum_obstacle_scale.clone()),
         };
         Some(c)
     } else {
@@ -429,11 +445,16 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 trainer.set_stage(stage as u32);
                 let tol = apply_stage(&mut trainer, c, stage, &scenario);
                 let line = format!(
-                    "curriculum: stage {stage}, reach tolerance {tol} m{} from step {} ({})",
+                    "curriculum: stage {stage}, reach tolerance {tol} m{}{} from step {} ({})",
                     if c.swing_from_stage == Some(stage as u32) {
                         ", swing term on"
                     } else {
                         ""
+                    },
+                    if c.obstacle_scale.is_some() {
+                        format!(", obstacle heights x{}", c.obstacle_scale(stage))
+                    } else {
+                        String::new()
                     },
                     it.steps_done,
                     if succeeded {
@@ -450,6 +471,9 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 let mut row = toml::Table::new();
                 row.insert("stage".into(), (stage as i64).into());
                 row.insert("reach_tol_m".into(), tol.into());
+                if c.obstacle_scale.is_some() {
+                    row.insert("obstacle_scale".into(), c.obstacle_scale(stage).into());
+                }
                 row.insert("from_step".into(), (it.steps_done as i64).into());
                 row.insert(
                     "by".into(),

@@ -116,6 +116,9 @@ pub struct CraneEnv {
     current: usize,
     tol: Option<f64>,
     swing_term: bool,
+    obstacle_scale: f64,
+    /// The obstacle height scale each of `envs` was built with.
+    built_scale: Vec<f64>,
     layout: ObsLayout,
     len: usize,
     last_outcome: Option<Outcome>,
@@ -139,11 +142,13 @@ impl CraneEnv {
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(CraneEnv {
+            built_scale: vec![1.0; envs.len()],
             envs,
             base: scenarios.to_vec(),
             current: 0,
             tol: None,
             swing_term: true,
+            obstacle_scale: 1.0,
             layout,
             len,
             last_outcome: None,
@@ -178,6 +183,19 @@ impl CraneEnv {
     /// on (a curriculum stage; the term is 0 while off). The rest of the reward stays.
     pub fn set_swing_term(&mut self, on: bool) {
         self.swing_term = on;
+    }
+
+    /// Scales the heights of the scenes' obstacles by `scale` about the ground from the
+    /// next episode on (a curriculum stage; see `StaticScene::scale_obstacle_heights`):
+    /// 1 is the scenes as given. The lidar, the collisions and the targets see the scaled
+    /// obstacles.
+    pub fn set_obstacle_scale(&mut self, scale: f64) {
+        self.obstacle_scale = scale;
+    }
+
+    /// The obstacle height scale of the current episode.
+    pub fn obstacle_scale(&self) -> f64 {
+        self.built_scale[self.current]
     }
 
     /// The reach tolerance of the current episode (m).
@@ -256,15 +274,21 @@ impl PpoEnv for CraneEnv {
             0.0
         };
         let now = self.envs[i].scenario();
-        if tol != now.limits.reach_tol_m || p2 != now.reward.p2 {
+        let scale = self.obstacle_scale;
+        if tol != now.limits.reach_tol_m || p2 != now.reward.p2 || scale != self.built_scale[i] {
             let mut s = (*self.base[i]).clone();
             s.limits.reach_tol_m = tol;
             s.reward.p2 = p2;
+            if scale != 1.0 {
+                s.scene.scale_obstacle_heights(scale);
+            }
             let task = Task::sample(Arc::new(s), seed);
-            // The scenario was validated and only the tolerance or p2 changed: the task's target
-            // is reachable, so building cannot fail on it; keep the old env if it does.
+            // The scenario was validated and only the tolerance, p2 or the obstacle heights
+            // changed: the task's target is reachable, so building cannot fail on it; keep
+            // the old env if it does.
             if let Ok(env) = Env::new(task, SimConfig::default()) {
                 self.envs[i] = env;
+                self.built_scale[i] = scale;
             }
         }
         let o = self.envs[i].reset(seed);
@@ -320,6 +344,12 @@ pub struct Curriculum {
     /// ever finding the first stage's successes (crates/crane-ppo/REWARD.md, session 6).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub swing_from_stage: Option<u32>,
+    /// Obstacle height scale of each stage of `reach_tol_m` (one per stage, in (0, 1];
+    /// the scenario's own final stage has the obstacles as given). Default: none, the
+    /// obstacles as given throughout. A policy with a one-bit warning learns to lift over
+    /// low obstacles first, then higher ones (crates/crane-ppo/REWARD.md, session 7).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacle_scale: Option<Vec<f64>>,
 }
 
 fn default_advance() -> f64 {
@@ -410,6 +440,24 @@ impl Curriculum {
                 ),
             });
         }
+        if let Some(sc) = &self.obstacle_scale {
+            if sc.len() != self.reach_tol_m.len() {
+                return Err(PpoError::Config {
+                    field: "curriculum.obstacle_scale".into(),
+                    problem: format!(
+                        "{} scales for {} stages: give one per stage of reach_tol_m",
+                        sc.len(),
+                        self.reach_tol_m.len()
+                    ),
+                });
+            }
+            if sc.iter().any(|v| !(*v > 0.0 && *v <= 1.0)) {
+                return Err(PpoError::Config {
+                    field: "curriculum.obstacle_scale".into(),
+                    problem: format!("scales must be in (0, 1] (got {sc:?})"),
+                });
+            }
+        }
         if !(self.advance_success > 0.0 && self.advance_success <= 1.0) {
             return Err(PpoError::Config {
                 field: "curriculum.advance_success".into(),
@@ -422,6 +470,14 @@ impl Curriculum {
     /// Whether the swing term counts at stage `stage`.
     pub fn swing_term(&self, stage: usize) -> bool {
         self.swing_from_stage.is_none_or(|k| stage >= k as usize)
+    }
+
+    /// The obstacle height scale at stage `stage` (1 after the last, or without scales).
+    pub fn obstacle_scale(&self, stage: usize) -> f64 {
+        self.obstacle_scale
+            .as_ref()
+            .and_then(|s| s.get(stage).copied())
+            .unwrap_or(1.0)
     }
 
     /// The reach tolerance of stage `stage` (the scenario's own after the last).

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use crane_core::{Action, Controller, Scenario, Task};
+use crane_core::{Action, Controller, Outcome, Scenario, Task};
 use crane_ppo::{
     Checkpoint, CraneEnv, LayoutInfo, ObsLayout, PointMass, Policy, PpoConfig, PpoController,
     PpoEnv, PpoError, Trainer, env_info,
@@ -368,6 +368,7 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
             min_episodes: 100,
             max_stage_steps: None,
             swing_from_stage: None,
+            obstacle_scale: None,
         }
     );
     assert!(
@@ -447,12 +448,77 @@ fn the_swing_term_is_switched_by_the_curriculum_at_reset() {
         min_episodes: 100,
         max_stage_steps: None,
         swing_from_stage: Some(1),
+        obstacle_scale: None,
     };
     assert!(!c.swing_term(0) && c.swing_term(1) && c.swing_term(2));
     c.validate(&s).unwrap();
     c.swing_from_stage = Some(3);
     let e = c.validate(&s).unwrap_err().to_string();
     assert!(e.contains("swing_from_stage"), "{e}");
+}
+
+/// A curriculum over obstacle height: an environment set to a lower scale builds the next
+/// episode with lower obstacles (a low lift that touches a full-height tripod clears the
+/// scaled ones), and back; scales that do not fit the stages are refused.
+#[test]
+fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
+    let s = Arc::new(Scenario::by_name("unloading_tripods").unwrap());
+    let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
+    let mut obs = [0.0f32; 10];
+    // Lift the column 0.36 m off the bed (its underside at about 1.55 m), then slowly
+    // towards the targets at y = 6..9 past the tripods at y = 4 (2.3 m to the top).
+    let run = |e: &mut CraneEnv, obs: &mut [f32]| -> Option<Outcome> {
+        e.reset(3, obs);
+        for k in 0..200 {
+            let a = if k < 12 {
+                [0.0, 0.0, 0.12]
+            } else {
+                [0.0, 0.2, 0.0]
+            };
+            let st = e.step(&a, obs);
+            if st.terminated || st.truncated {
+                return e.last_outcome().cloned();
+            }
+        }
+        None
+    };
+    let tripod = |o: &Option<Outcome>| matches!(o, Some(Outcome::Collision { with }) if with.starts_with("tripod"));
+    let full = run(&mut env, &mut obs);
+    assert!(
+        tripod(&full),
+        "the full-height tripods are in the way: {full:?}"
+    );
+    assert_eq!(env.obstacle_scale(), 1.0);
+    env.set_obstacle_scale(0.3);
+    assert_eq!(env.obstacle_scale(), 1.0, "not before the next episode");
+    let low = run(&mut env, &mut obs);
+    assert_eq!(env.obstacle_scale(), 0.3);
+    assert!(
+        !tripod(&low),
+        "tripods of 0.69 m are not in the way: {low:?}"
+    );
+    env.set_obstacle_scale(1.0);
+    assert_eq!(run(&mut env, &mut obs), full, "the scenes as given again");
+
+    let mut c = crane_ppo::Curriculum {
+        reach_tol_m: vec![2.0, 1.0],
+        advance_success: 0.7,
+        min_episodes: 100,
+        max_stage_steps: None,
+        swing_from_stage: None,
+        obstacle_scale: Some(vec![0.5, 0.8]),
+    };
+    c.validate(&s).unwrap();
+    assert_eq!(
+        [0, 1, 2, 3].map(|k| c.obstacle_scale(k)),
+        [0.5, 0.8, 1.0, 1.0],
+        "the scenario's own final stage has the obstacles as given"
+    );
+    for bad in [vec![0.5], vec![0.5, 1.2], vec![0.0, 1.0]] {
+        c.obstacle_scale = Some(bad.clone());
+        let e = c.validate(&s).unwrap_err().to_string();
+        assert!(e.contains("obstacle_scale"), "{bad:?}: {e}");
+    }
 }
 
 /// `train-ppo`'s code path end to end on a tiny run: the output files, the refusal to
@@ -495,7 +561,8 @@ fn the_command_line_writes_its_outputs_and_resumes() {
         assert!(e.to_string().contains("reward"), "{bad}: {e}");
         assert!(!out.join("model.ppo").exists());
     }
-    // A swing-term stage without the stages it counts, or past the last one, is refused.
+    // A swing-term stage or obstacle scales without the stages they apply to, or that do not
+    // fit them, are refused.
     for (extra, want) in [
         (
             &["--curriculum-swing-from-stage", "1"][..],
@@ -509,6 +576,19 @@ fn the_command_line_writes_its_outputs_and_resumes() {
                 "2",
             ][..],
             "swing_from_stage",
+        ),
+        (
+            &["--curriculum-obstacle-scale", "0.5"][..],
+            "--reach-curriculum",
+        ),
+        (
+            &[
+                "--reach-curriculum",
+                "2",
+                "--curriculum-obstacle-scale",
+                "0.5,0.8",
+            ][..],
+            "obstacle_scale",
         ),
     ] {
         let mut a = first.clone();
