@@ -67,17 +67,21 @@ fn obstacle_spans(s: &Scenario) -> Vec<(String, f32, f32)> {
         .collect()
 }
 
-#[test]
-fn obstacle_heights_scale_about_the_ground() {
-    let mut s = Scenario::by_name("unloading_lidar").expect("scenario");
-    let before = obstacle_spans(&s);
-    let others: Vec<_> = s
-        .scene
+/// Name and bounding box of every item of `s` that is not an obstacle.
+fn fixed_items(s: &Scenario) -> Vec<(String, parry3d::bounding_volume::Aabb)> {
+    s.scene
         .items
         .iter()
         .filter(|i| i.kind != SceneKind::Obstacle)
         .map(|i| (i.name.clone(), i.shape.compute_aabb(&i.pose)))
-        .collect();
+        .collect()
+}
+
+#[test]
+fn obstacle_heights_scale_about_the_ground() {
+    let mut s = Scenario::by_name("unloading_lidar").expect("scenario");
+    let before = obstacle_spans(&s);
+    let others = fixed_items(&s);
     let probe = parry3d::shape::Ball::new(0.01);
     let at = glamx::Pose3::from_parts(glamx::Vec3::new(-4.3, 4.0, 1.2), glamx::Quat::IDENTITY);
     assert_eq!(s.scene.intersecting(&probe, &at), ["lidar_scanner_1"]);
@@ -102,13 +106,7 @@ fn obstacle_heights_scale_about_the_ground() {
         "scanner top 1.5 m -> 0.9 m"
     );
     // Nothing else moved.
-    let others_after: Vec<_> = s
-        .scene
-        .items
-        .iter()
-        .filter(|i| i.kind != SceneKind::Obstacle)
-        .map(|i| (i.name.clone(), i.shape.compute_aabb(&i.pose)))
-        .collect();
+    let others_after = fixed_items(&s);
     assert_eq!(others.len(), others_after.len());
     for ((n, a), (n2, b)) in others.iter().zip(&others_after) {
         assert_eq!(n, n2);
