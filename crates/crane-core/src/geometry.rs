@@ -74,7 +74,7 @@ impl StaticScene {
                 let h = b.half_extents;
                 SharedShape::cuboid(h.x, h.y, h.z * s)
             } else if let Some(c) = item.shape.as_cylinder() {
-                SharedShape::cylinder(c.half_height * s, c.radius)
+                z_cylinder(f64::from(c.radius), f64::from(c.half_height * s))
             } else {
                 continue;
             };
