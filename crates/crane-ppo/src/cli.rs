@@ -19,7 +19,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::checkpoint::{Checkpoint, write_atomic};
 use crate::config::PpoConfig;
-use crate::crane::{CraneEnv, Curriculum, ObsLayout, PpoScenarioConfig, mix_info, mix_len};
+use crate::crane::{
+    CraneEnv, Curriculum, ObsLayout, PpoScenarioConfig, StageReward, mix_info, mix_len,
+};
 use crate::curve::{CurveRow, LearningCurve};
 use crate::select::{VALIDATION_SEED, checkpoints_in, select};
 use crate::trainer::Trainer;
@@ -139,6 +141,11 @@ pub struct Args {
     /// stage has the scenes' own obstacles). Without it the obstacles are as given.
     #[arg(long, value_delimiter = ',')]
     pub curriculum_obstacle_scale: Vec<f64>,
+    /// With `--reach-curriculum`: a reward term that holds from a stage on, as
+    /// `STAGE:TERM=VALUE` (0-based stage; terms as for `--reward`, which gives the value
+    /// before that stage), comma-separated or repeated; e.g. `3:p4=-200`.
+    #[arg(long, value_delimiter = ',', value_name = "STAGE:TERM=VALUE")]
+    pub curriculum_reward: Vec<String>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -190,8 +197,8 @@ fn expect_same_reward(env: &toml::Table, scenario: &Scenario, path: &Path) -> Re
     Ok(())
 }
 
-/// Sets curriculum stage `stage` (its reach tolerance, whether the swing term counts and
-/// the obstacle heights) on every environment, from their next episodes on; returns the
+/// Sets curriculum stage `stage` (its reach tolerance, whether the swing term counts, its
+/// reward terms and the obstacle heights) on every environment, from their next episodes on; returns the
 /// stage's tolerance.
 fn apply_stage(
     trainer: &mut Trainer<CraneEnv>,
@@ -202,9 +209,11 @@ fn apply_stage(
     let tol = c.tol(stage, scenario);
     let swing = c.swing_term(stage);
     let scale = c.obstacle_scale(stage);
+    let terms = c.reward_terms(stage);
     trainer.envs_mut().for_each(|e| {
         e.set_reach_tol(tol);
         e.set_swing_term(swing);
+        e.set_stage_reward(terms.clone());
         e.set_obstacle_scale(scale);
     });
     tol
@@ -315,6 +324,17 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             problem: "needs --reach-curriculum (the stages it scales)".into(),
         });
     }
+    if !args.curriculum_reward.is_empty() && args.reach_curriculum.is_empty() {
+        return Err(PpoError::Config {
+            field: "curriculum_reward".into(),
+            problem: "needs --reach-curriculum (the stages it starts at)".into(),
+        });
+    }
+    let stage_reward = args
+        .curriculum_reward
+        .iter()
+        .map(|s| s.parse::<StageReward>())
+        .collect::<Result<Vec<_>, _>>()?;
     let curriculum = if args.no_curriculum {
         None
     } else if !args.reach_curriculum.is_empty() {
@@ -326,6 +346,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             swing_from_stage: args.curriculum_swing_from_stage,
             obstacle_scale: (!args.curriculum_obstacle_scale.is_empty())
                 .then(|| args.curriculum_obstacle_scale.clone()),
+            stage_reward,
         };
         Some(c)
     } else {
@@ -445,7 +466,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 trainer.set_stage(stage as u32);
                 let tol = apply_stage(&mut trainer, c, stage, &scenario);
                 let line = format!(
-                    "curriculum: stage {stage}, reach tolerance {tol} m{}{} from step {} ({})",
+                    "curriculum: stage {stage}, reach tolerance {tol} m{}{}{} from step {} ({})",
                     if c.swing_from_stage == Some(stage as u32) {
                         ", swing term on"
                     } else {
@@ -456,6 +477,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                     } else {
                         String::new()
                     },
+                    c.stage_reward
+                        .iter()
+                        .filter(|r| r.from_stage == stage as u32)
+                        .map(|r| format!(", reward {}={}", r.term, r.value))
+                        .collect::<String>(),
                     it.steps_done,
                     if succeeded {
                         "success rate reached"
@@ -473,6 +499,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 row.insert("reach_tol_m".into(), tol.into());
                 if c.obstacle_scale.is_some() {
                     row.insert("obstacle_scale".into(), c.obstacle_scale(stage).into());
+                }
+                let terms = c.reward_terms(stage);
+                if !terms.is_empty() {
+                    let t = terms.iter().map(|(k, v)| format!("{k}={v}").into());
+                    row.insert("reward".into(), toml::Value::Array(t.collect()));
                 }
                 row.insert("from_step".into(), (it.steps_done as i64).into());
                 row.insert(

@@ -116,6 +116,8 @@ pub struct CraneEnv {
     current: usize,
     tol: Option<f64>,
     swing_term: bool,
+    /// Reward terms (`TERM`, `VALUE`) applied on top of each scene's reward, in order.
+    stage_reward: Vec<(String, String)>,
     obstacle_scale: f64,
     /// The obstacle height scale each of `envs` was built with.
     built_scale: Vec<f64>,
@@ -148,6 +150,7 @@ impl CraneEnv {
             current: 0,
             tol: None,
             swing_term: true,
+            stage_reward: Vec::new(),
             obstacle_scale: 1.0,
             layout,
             len,
@@ -183,6 +186,19 @@ impl CraneEnv {
     /// on (a curriculum stage; the term is 0 while off). The rest of the reward stays.
     pub fn set_swing_term(&mut self, on: bool) {
         self.swing_term = on;
+    }
+
+    /// Replaces reward terms (`TERM`, `VALUE`, as `RewardSpec::set` reads them, applied in
+    /// order on top of each scene's `[reward]`) from the next episode on (a curriculum
+    /// stage); an empty list is the scenes' own reward. A term that the scene's reward
+    /// refuses is left out (`Curriculum::validate` refuses it before training).
+    pub fn set_stage_reward(&mut self, terms: Vec<(String, String)>) {
+        self.stage_reward = terms;
+    }
+
+    /// The reward of the current episode.
+    pub fn reward(&self) -> &RewardSpec {
+        &self.envs[self.current].scenario().reward
     }
 
     /// Scales the heights of the scenes' obstacles by `scale` about the ground from the
@@ -268,22 +284,25 @@ impl PpoEnv for CraneEnv {
         };
         let i = self.current;
         let tol = self.tol.unwrap_or(self.base[i].limits.reach_tol_m);
-        let p2 = if self.swing_term {
-            self.base[i].reward.p2
-        } else {
-            0.0
-        };
+        let mut reward = self.base[i].reward;
+        for (term, value) in &self.stage_reward {
+            // Checked by `Curriculum::validate`; a refused term leaves the reward as it was.
+            let _ = reward.set(term, value);
+        }
+        if !self.swing_term {
+            reward.p2 = 0.0;
+        }
         let now = self.envs[i].scenario();
         let scale = self.obstacle_scale;
-        if tol != now.limits.reach_tol_m || p2 != now.reward.p2 || scale != self.built_scale[i] {
+        if tol != now.limits.reach_tol_m || reward != now.reward || scale != self.built_scale[i] {
             let mut s = (*self.base[i]).clone();
             s.limits.reach_tol_m = tol;
-            s.reward.p2 = p2;
+            s.reward = reward;
             if scale != 1.0 {
                 s.scene.scale_obstacle_heights(scale);
             }
             let task = Task::sample(Arc::new(s), seed);
-            // The scenario was validated and only the tolerance, p2 or the obstacle heights
+            // The scenario was validated and only the tolerance, the reward or the obstacle heights
             // changed: the task's target is reachable, so building cannot fail on it; keep
             // the old env if it does.
             if let Ok(env) = Env::new(task, SimConfig::default()) {
@@ -350,6 +369,44 @@ pub struct Curriculum {
     /// low obstacles first, then higher ones (crates/crane-ppo/REWARD.md, session 7).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obstacle_scale: Option<Vec<f64>>,
+    /// Reward terms that change at a stage and hold from it on, over the scenes' own
+    /// (default: none). A heavy collision penalty from the first step can teach a run to
+    /// sit still; from a later stage it refines a policy that already reaches its targets
+    /// (crates/crane-ppo/REWARD.md, session 8).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stage_reward: Vec<StageReward>,
+}
+
+/// A reward term set from a curriculum stage on: `TERM=VALUE` as `train-ppo --reward`
+/// reads it, from stage `from_stage` (0-based) to the end of the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageReward {
+    /// The first stage the term holds at.
+    pub from_stage: u32,
+    /// `p1`..`p5`, `p4_on_swing_limit` or `p4_on_side_pull`.
+    pub term: String,
+    /// Its value, as in a `[reward]` line.
+    pub value: String,
+}
+
+impl FromStr for StageReward {
+    type Err = PpoError;
+
+    /// Reads `STAGE:TERM=VALUE`, e.g. `3:p4=-200`.
+    fn from_str(s: &str) -> Result<StageReward, PpoError> {
+        let bad = || PpoError::Config {
+            field: "curriculum.stage_reward".into(),
+            problem: format!("`{s}` is not STAGE:TERM=VALUE (e.g. 3:p4=-200)"),
+        };
+        let (stage, tv) = s.split_once(':').ok_or_else(bad)?;
+        let (term, value) = tv.split_once('=').ok_or_else(bad)?;
+        Ok(StageReward {
+            from_stage: stage.trim().parse().map_err(|_| bad())?,
+            term: term.trim().into(),
+            value: value.trim().into(),
+        })
+    }
 }
 
 fn default_advance() -> f64 {
@@ -458,6 +515,27 @@ impl Curriculum {
                 });
             }
         }
+        for r in &self.stage_reward {
+            let field = || "curriculum.stage_reward".to_string();
+            if r.from_stage as usize > self.reach_tol_m.len() {
+                return Err(PpoError::Config {
+                    field: field(),
+                    problem: format!(
+                        "{}={} from stage {}, which does not exist: the curriculum has stages 0..={}",
+                        r.term,
+                        r.value,
+                        r.from_stage,
+                        self.reach_tol_m.len()
+                    ),
+                });
+            }
+            let mut spec = scenario.reward;
+            spec.set(&r.term, &r.value)
+                .map_err(|problem| PpoError::Config {
+                    field: field(),
+                    problem,
+                })?;
+        }
         if !(self.advance_success > 0.0 && self.advance_success <= 1.0) {
             return Err(PpoError::Config {
                 field: "curriculum.advance_success".into(),
@@ -470,6 +548,16 @@ impl Curriculum {
     /// Whether the swing term counts at stage `stage`.
     pub fn swing_term(&self, stage: usize) -> bool {
         self.swing_from_stage.is_none_or(|k| stage >= k as usize)
+    }
+
+    /// The reward terms that hold at stage `stage`, in the order given (a later one of the
+    /// same term wins).
+    pub fn reward_terms(&self, stage: usize) -> Vec<(String, String)> {
+        self.stage_reward
+            .iter()
+            .filter(|r| r.from_stage as usize <= stage)
+            .map(|r| (r.term.clone(), r.value.clone()))
+            .collect()
     }
 
     /// The obstacle height scale at stage `stage` (1 after the last, or without scales).

@@ -369,6 +369,7 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
             max_stage_steps: None,
             swing_from_stage: None,
             obstacle_scale: None,
+            stage_reward: vec![],
         }
     );
     assert!(
@@ -449,12 +450,35 @@ fn the_swing_term_is_switched_by_the_curriculum_at_reset() {
         max_stage_steps: None,
         swing_from_stage: Some(1),
         obstacle_scale: None,
+        stage_reward: vec![],
     };
     assert!(!c.swing_term(0) && c.swing_term(1) && c.swing_term(2));
     c.validate(&s).unwrap();
     c.swing_from_stage = Some(3);
     let e = c.validate(&s).unwrap_err().to_string();
     assert!(e.contains("swing_from_stage"), "{e}");
+}
+
+/// One episode (seed 3) of `unloading_tripods`: lift the column 0.36 m off the bed (its
+/// underside at about 1.55 m), then slowly towards the targets at y = 6..9 past the
+/// tripods at y = 4 (2.3 m to the top); the step rewards and how it ended (none if it
+/// had not after 200 steps).
+fn low_lift_past_the_tripods(e: &mut CraneEnv, obs: &mut [f32]) -> (Vec<f32>, Option<Outcome>) {
+    e.reset(3, obs);
+    let mut rewards = Vec::new();
+    for k in 0..200 {
+        let a = if k < 12 {
+            [0.0, 0.0, 0.12]
+        } else {
+            [0.0, 0.2, 0.0]
+        };
+        let st = e.step(&a, obs);
+        rewards.push(st.reward);
+        if st.terminated || st.truncated {
+            return (rewards, e.last_outcome().cloned());
+        }
+    }
+    (rewards, None)
 }
 
 /// A curriculum over obstacle height: an environment set to a lower scale builds the next
@@ -465,23 +489,7 @@ fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
     let s = Arc::new(Scenario::by_name("unloading_tripods").unwrap());
     let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
     let mut obs = [0.0f32; 10];
-    // Lift the column 0.36 m off the bed (its underside at about 1.55 m), then slowly
-    // towards the targets at y = 6..9 past the tripods at y = 4 (2.3 m to the top).
-    let run = |e: &mut CraneEnv, obs: &mut [f32]| -> Option<Outcome> {
-        e.reset(3, obs);
-        for k in 0..200 {
-            let a = if k < 12 {
-                [0.0, 0.0, 0.12]
-            } else {
-                [0.0, 0.2, 0.0]
-            };
-            let st = e.step(&a, obs);
-            if st.terminated || st.truncated {
-                return e.last_outcome().cloned();
-            }
-        }
-        None
-    };
+    let run = |e: &mut CraneEnv, obs: &mut [f32]| low_lift_past_the_tripods(e, obs).1;
     let tripod = |o: &Option<Outcome>| matches!(o, Some(Outcome::Collision { with }) if with.starts_with("tripod"));
     let full = run(&mut env, &mut obs);
     assert!(
@@ -507,6 +515,7 @@ fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
         max_stage_steps: None,
         swing_from_stage: None,
         obstacle_scale: Some(vec![0.5, 0.8]),
+        stage_reward: vec![],
     };
     c.validate(&s).unwrap();
     assert_eq!(
@@ -518,6 +527,77 @@ fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
         c.obstacle_scale = Some(bad.clone());
         let e = c.validate(&s).unwrap_err().to_string();
         assert!(e.contains("obstacle_scale"), "{bad:?}: {e}");
+    }
+}
+
+/// A reward term set by the curriculum holds from the next episode on: the episode that
+/// ends on a tripod costs the stage's p4 instead of the scene's, every other step's reward
+/// stays the same, and with no terms the scene's reward is back; the curriculum's terms
+/// per stage, and its refusals (a stage that does not exist, a wrong sign, bad text).
+#[test]
+fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
+    use crane_ppo::{Curriculum, StageReward};
+    let s = Arc::new(Scenario::by_name("unloading_tripods").unwrap());
+    let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
+    let mut obs = [0.0f32; 10];
+    // It ends on a tripod of the scene as given.
+    let run = low_lift_past_the_tripods;
+    let (given, end) = run(&mut env, &mut obs);
+    assert!(
+        matches!(&end, Some(Outcome::Collision { with }) if with.starts_with("tripod")),
+        "{end:?}"
+    );
+    assert_eq!(s.reward.p4, -50.0, "the scene's collision penalty");
+    env.set_stage_reward(vec![("p4".into(), "-200".into())]);
+    assert_eq!(env.reward().p4, -50.0, "not before the next episode");
+    let (heavy, end2) = run(&mut env, &mut obs);
+    assert_eq!(env.reward().p4, -200.0);
+    assert_eq!(end2, end, "the same motion ends the same way");
+    let n = given.len();
+    assert_eq!(heavy.len(), n);
+    assert_eq!(
+        heavy[..n - 1],
+        given[..n - 1],
+        "only the collision step changes"
+    );
+    assert!(
+        (heavy[n - 1] - (given[n - 1] - 150.0)).abs() < 1e-3,
+        "the collision costs 200, not 50: {} vs {}",
+        heavy[n - 1],
+        given[n - 1]
+    );
+    env.set_stage_reward(vec![]);
+    assert_eq!(run(&mut env, &mut obs).0, given, "the scene's reward again");
+
+    let r: StageReward = "2:p4=-200".parse().unwrap();
+    assert_eq!((r.from_stage, &*r.term, &*r.value), (2, "p4", "-200"));
+    let mut c = Curriculum {
+        reach_tol_m: vec![2.0, 1.0],
+        advance_success: 0.7,
+        min_episodes: 100,
+        max_stage_steps: None,
+        swing_from_stage: None,
+        obstacle_scale: None,
+        stage_reward: vec![r, "1:p5=500".parse().unwrap(), "2:p5=300".parse().unwrap()],
+    };
+    c.validate(&s).unwrap();
+    let t = |k| c.reward_terms(k);
+    assert!(t(0).is_empty());
+    assert_eq!(t(1), [("p5".to_string(), "500".to_string())]);
+    assert_eq!(
+        t(2).len(),
+        3,
+        "all terms from stage 2 on, in order: {:?}",
+        t(2)
+    );
+    for bad in ["3:p4=-200", "1:p4=200", "1:p9=1"] {
+        c.stage_reward = vec![bad.parse().unwrap()];
+        let e = c.validate(&s).unwrap_err().to_string();
+        assert!(e.contains("stage_reward"), "{bad}: {e}");
+    }
+    for bad in ["p4=-200", "x:p4=-200", "1:p4"] {
+        let e = bad.parse::<StageReward>().unwrap_err().to_string();
+        assert!(e.contains("STAGE:TERM=VALUE"), "{bad}: {e}");
     }
 }
 
@@ -589,6 +669,23 @@ fn the_command_line_writes_its_outputs_and_resumes() {
                 "0.5,0.8",
             ][..],
             "obstacle_scale",
+        ),
+        (
+            &["--curriculum-reward", "1:p4=-200"][..],
+            "--reach-curriculum",
+        ),
+        (
+            &[
+                "--reach-curriculum",
+                "2",
+                "--curriculum-reward",
+                "2:p4=-200",
+            ][..],
+            "stage_reward",
+        ),
+        (
+            &["--reach-curriculum", "2", "--curriculum-reward", "1:p4=200"][..],
+            "stage_reward",
         ),
     ] {
         let mut a = first.clone();
