@@ -213,7 +213,8 @@ fn apply_stage(
     trainer.envs_mut().for_each(|e| {
         e.set_reach_tol(tol);
         e.set_swing_term(swing);
-        e.set_stage_reward(terms.clone());
+        e.set_stage_reward(&terms)
+            .expect("the stage's reward terms were checked by Curriculum::validate");
         e.set_obstacle_scale(scale);
     });
     tol
@@ -312,23 +313,31 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
     }
     let layout = args.layout.info(&scenario);
     let scn_cfg = PpoScenarioConfig::from_scenario(&scenario)?;
-    if args.curriculum_swing_from_stage.is_some() && args.reach_curriculum.is_empty() {
-        return Err(PpoError::Config {
-            field: "curriculum_swing_from_stage".into(),
-            problem: "needs --reach-curriculum (the stages it counts)".into(),
-        });
-    }
-    if !args.curriculum_obstacle_scale.is_empty() && args.reach_curriculum.is_empty() {
-        return Err(PpoError::Config {
-            field: "curriculum_obstacle_scale".into(),
-            problem: "needs --reach-curriculum (the stages it scales)".into(),
-        });
-    }
-    if !args.curriculum_reward.is_empty() && args.reach_curriculum.is_empty() {
-        return Err(PpoError::Config {
-            field: "curriculum_reward".into(),
-            problem: "needs --reach-curriculum (the stages it starts at)".into(),
-        });
+    // The options that act on curriculum stages need the stages.
+    if args.reach_curriculum.is_empty() {
+        let staged = [
+            (
+                args.curriculum_swing_from_stage.is_some(),
+                "curriculum_swing_from_stage",
+                "counts",
+            ),
+            (
+                !args.curriculum_obstacle_scale.is_empty(),
+                "curriculum_obstacle_scale",
+                "scales",
+            ),
+            (
+                !args.curriculum_reward.is_empty(),
+                "curriculum_reward",
+                "starts at",
+            ),
+        ];
+        if let Some((_, field, verb)) = staged.into_iter().find(|(given, _, _)| *given) {
+            return Err(PpoError::Config {
+                field: field.into(),
+                problem: format!("needs --reach-curriculum (the stages it {verb})"),
+            });
+        }
     }
     let stage_reward = args
         .curriculum_reward

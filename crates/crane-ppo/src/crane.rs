@@ -116,8 +116,9 @@ pub struct CraneEnv {
     current: usize,
     tol: Option<f64>,
     swing_term: bool,
-    /// Reward terms (`TERM`, `VALUE`) applied on top of each scene's reward, in order.
-    stage_reward: Vec<(String, String)>,
+    /// The reward of each of `base` with the curriculum stage's terms applied (the
+    /// swing term aside).
+    stage_reward: Vec<RewardSpec>,
     obstacle_scale: f64,
     /// The obstacle height scale each of `envs` was built with.
     built_scale: Vec<f64>,
@@ -150,7 +151,7 @@ impl CraneEnv {
             current: 0,
             tol: None,
             swing_term: true,
-            stage_reward: Vec::new(),
+            stage_reward: scenarios.iter().map(|s| s.reward).collect(),
             obstacle_scale: 1.0,
             layout,
             len,
@@ -190,10 +191,22 @@ impl CraneEnv {
 
     /// Replaces reward terms (`TERM`, `VALUE`, as `RewardSpec::set` reads them, applied in
     /// order on top of each scene's `[reward]`) from the next episode on (a curriculum
-    /// stage); an empty list is the scenes' own reward. A term that the scene's reward
-    /// refuses is left out (`Curriculum::validate` refuses it before training).
-    pub fn set_stage_reward(&mut self, terms: Vec<(String, String)>) {
-        self.stage_reward = terms;
+    /// stage); an empty list is the scenes' own reward. A term that a scene's reward
+    /// refuses is an error, and the reward stays as it was.
+    pub fn set_stage_reward(&mut self, terms: &[(String, String)]) -> Result<(), String> {
+        let rewards = self
+            .base
+            .iter()
+            .map(|s| {
+                let mut r = s.reward;
+                for (term, value) in terms {
+                    r.set(term, value)?;
+                }
+                Ok(r)
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        self.stage_reward = rewards;
+        Ok(())
     }
 
     /// The reward of the current episode.
@@ -284,11 +297,7 @@ impl PpoEnv for CraneEnv {
         };
         let i = self.current;
         let tol = self.tol.unwrap_or(self.base[i].limits.reach_tol_m);
-        let mut reward = self.base[i].reward;
-        for (term, value) in &self.stage_reward {
-            // Checked by `Curriculum::validate`; a refused term leaves the reward as it was.
-            let _ = reward.set(term, value);
-        }
+        let mut reward = self.stage_reward[i];
         if !self.swing_term {
             reward.p2 = 0.0;
         }

@@ -548,7 +548,8 @@ fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
         "{end:?}"
     );
     assert_eq!(s.reward.p4, -50.0, "the scene's collision penalty");
-    env.set_stage_reward(vec![("p4".into(), "-200".into())]);
+    env.set_stage_reward(&[("p4".into(), "-200".into())])
+        .unwrap();
     assert_eq!(env.reward().p4, -50.0, "not before the next episode");
     let (heavy, end2) = run(&mut env, &mut obs);
     assert_eq!(env.reward().p4, -200.0);
@@ -566,7 +567,7 @@ fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
         heavy[n - 1],
         given[n - 1]
     );
-    env.set_stage_reward(vec![]);
+    env.set_stage_reward(&[]).unwrap();
     assert_eq!(run(&mut env, &mut obs).0, given, "the scene's reward again");
 
     let r: StageReward = "2:p4=-200".parse().unwrap();
