@@ -85,6 +85,24 @@ impl StaticScene {
         n
     }
 
+    /// Moves the obstacles (kind [`SceneKind::Obstacle`], meshes included) by `offset`,
+    /// all by the same, so that their arrangement stays; the environment, the truck and
+    /// the ground stay where they are. Returns how many items moved. For training: the
+    /// same obstacles at other places (domain randomisation).
+    pub fn shift_obstacles(&mut self, offset: DVec3) -> usize {
+        let d = offset.as_vec3();
+        let mut n = 0;
+        for item in self
+            .items
+            .iter_mut()
+            .filter(|i| i.kind == SceneKind::Obstacle)
+        {
+            item.pose.translation += d;
+            n += 1;
+        }
+        n
+    }
+
     /// Items of one kind.
     pub fn of_kind(&self, kind: SceneKind) -> impl Iterator<Item = &SceneItem> {
         self.items.iter().filter(move |i| i.kind == kind)

@@ -175,6 +175,14 @@ impl PayloadSpec {
         SharedShape::cylinder((self.length_m * 0.5) as f32, self.radius_m as f32)
     }
 
+    /// [`Self::shape`] grown by `margin_m` at each end and around (a clearance check).
+    pub fn padded_shape(&self, margin_m: f64) -> SharedShape {
+        SharedShape::cylinder(
+            (self.length_m * 0.5 + margin_m) as f32,
+            (self.radius_m + margin_m) as f32,
+        )
+    }
+
     /// The pose of [`Self::shape`] for a level column centred at `center` with heading `yaw`.
     pub fn pose_at(&self, center: DVec3, yaw_rad: f64) -> Pose3 {
         // parry's cylinder axis is y; the column lies along x rotated by yaw.

@@ -146,6 +146,13 @@ pub struct Args {
     /// before that stage), comma-separated or repeated; e.g. `3:p4=-200`.
     #[arg(long, value_delimiter = ',', value_name = "STAGE:TERM=VALUE")]
     pub curriculum_reward: Vec<String>,
+    /// With `--reach-curriculum`: each training episode moves the scenes' obstacles, all
+    /// together, by a horizontal offset up to this in x and in y (m), drawn from the
+    /// episode's seed, at every stage; an offset that would put an obstacle within
+    /// 0.3 m of the payload at its start or target is not used (that episode has the
+    /// scene as given). Evaluation and checkpoint selection see the scenes as given.
+    #[arg(long, value_name = "M")]
+    pub curriculum_obstacle_shift: Option<f64>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -210,7 +217,9 @@ fn apply_stage(
     let swing = c.swing_term(stage);
     let scale = c.obstacle_scale(stage);
     let terms = c.reward_terms(stage);
+    let shift = c.obstacle_shift();
     trainer.envs_mut().for_each(|e| {
+        e.set_obstacle_shift(shift);
         e.set_reach_tol(tol);
         e.set_swing_term(swing);
         e.set_stage_reward(&terms)
@@ -331,6 +340,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 "curriculum_reward",
                 "starts at",
             ),
+            (
+                args.curriculum_obstacle_shift.is_some(),
+                "curriculum_obstacle_shift",
+                "holds at",
+            ),
         ];
         if let Some((_, field, verb)) = staged.into_iter().find(|(given, _, _)| *given) {
             return Err(PpoError::Config {
@@ -356,6 +370,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             obstacle_scale: (!args.curriculum_obstacle_scale.is_empty())
                 .then(|| args.curriculum_obstacle_scale.clone()),
             stage_reward,
+            obstacle_shift_m: args.curriculum_obstacle_shift,
         };
         Some(c)
     } else {

@@ -7,9 +7,11 @@ use std::sync::Arc;
 
 use crane_core::{
     Action, Controller, ControllerStats, CtrlError, DVec3, Observation, Outcome, PAPER_OBS_LEN,
-    Plan, RewardSpec, Scenario, Task,
+    Plan, RewardSpec, Scenario, SceneKind, Task,
 };
 use crane_sim::{Env, SimConfig};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::PpoError;
@@ -122,6 +124,10 @@ pub struct CraneEnv {
     obstacle_scale: f64,
     /// The obstacle height scale each of `envs` was built with.
     built_scale: Vec<f64>,
+    /// The largest horizontal obstacle offset of an episode, in x and in y (m; 0: none).
+    obstacle_shift: f64,
+    /// The obstacle offset each of `envs` was built with.
+    built_shift: Vec<DVec3>,
     layout: ObsLayout,
     len: usize,
     last_outcome: Option<Outcome>,
@@ -146,6 +152,8 @@ impl CraneEnv {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(CraneEnv {
             built_scale: vec![1.0; envs.len()],
+            obstacle_shift: 0.0,
+            built_shift: vec![DVec3::ZERO; envs.len()],
             envs,
             base: scenarios.to_vec(),
             current: 0,
@@ -227,6 +235,21 @@ impl CraneEnv {
         self.built_scale[self.current]
     }
 
+    /// Moves the scenes' obstacles, all together, by a horizontal offset drawn per
+    /// episode from its seed, uniform in `[-max_m, max_m]` in x and in y, from the next
+    /// episode on (a curriculum's training-scene randomisation, see
+    /// `StaticScene::shift_obstacles`); 0 is the scenes as given. An episode whose moved
+    /// obstacles would hold the payload at its start or at its target keeps them where
+    /// the scene has them.
+    pub fn set_obstacle_shift(&mut self, max_m: f64) {
+        self.obstacle_shift = max_m;
+    }
+
+    /// The obstacle offset of the current episode (m).
+    pub fn obstacle_offset(&self) -> DVec3 {
+        self.built_shift[self.current]
+    }
+
     /// The reach tolerance of the current episode (m).
     pub fn reach_tol(&self) -> f64 {
         self.envs[self.current].scenario().limits.reach_tol_m
@@ -270,6 +293,45 @@ pub fn mix_len(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> Result<usize, 
     Ok(len)
 }
 
+/// The obstacle offset of the episode of `seed` in `scenario` with obstacle heights
+/// scaled by `scale`: uniform in `[-max_m, max_m]` in x and in y (a stream of its own, so
+/// the target drawn from the same seed is the same), or zero when `max_m` is 0 or the
+/// moved obstacles would come within `SHIFT_CLEARANCE_M` of the payload at its start or
+/// at the episode's target.
+fn draw_obstacle_offset(scenario: &Arc<Scenario>, seed: u64, max_m: f64, scale: f64) -> DVec3 {
+    if max_m <= 0.0 {
+        return DVec3::ZERO;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(SHIFT_STREAM);
+    let d = DVec3::new(
+        rng.random_range(-max_m..=max_m),
+        rng.random_range(-max_m..=max_m),
+        0.0,
+    );
+    let mut scene = scenario.scene.clone();
+    scene.items.retain(|i| i.kind == SceneKind::Obstacle);
+    if scale != 1.0 {
+        scene.scale_obstacle_heights(scale);
+    }
+    scene.shift_obstacles(d);
+    let p = &scenario.payload;
+    let padded = p.padded_shape(SHIFT_CLEARANCE_M);
+    let target = Task::sample(Arc::clone(scenario), seed).target;
+    let blocked = [p.start, target].into_iter().any(|c| {
+        !scene
+            .intersecting(padded.as_ref(), &p.pose_at(c, p.yaw_rad))
+            .is_empty()
+    });
+    if blocked { DVec3::ZERO } else { d }
+}
+
+/// The ChaCha stream of the obstacle offset (the target is drawn on stream 0).
+const SHIFT_STREAM: u64 = 0x0053_4849_4654;
+
+/// How close a moved obstacle may come to the payload at its start or its target (m).
+pub const SHIFT_CLEARANCE_M: f64 = 0.3;
+
 /// Which of `n` scenarios an episode seed picks (SplitMix64 finaliser, so that the choice
 /// is unrelated to the target drawn from the same seed).
 fn pick(seed: u64, n: usize) -> usize {
@@ -303,20 +365,30 @@ impl PpoEnv for CraneEnv {
         }
         let now = self.envs[i].scenario();
         let scale = self.obstacle_scale;
-        if tol != now.limits.reach_tol_m || reward != now.reward || scale != self.built_scale[i] {
+        let shift = draw_obstacle_offset(&self.base[i], seed, self.obstacle_shift, scale);
+        if tol != now.limits.reach_tol_m
+            || reward != now.reward
+            || scale != self.built_scale[i]
+            || shift != self.built_shift[i]
+        {
             let mut s = (*self.base[i]).clone();
             s.limits.reach_tol_m = tol;
             s.reward = reward;
             if scale != 1.0 {
                 s.scene.scale_obstacle_heights(scale);
             }
+            if shift != DVec3::ZERO {
+                s.scene.shift_obstacles(shift);
+            }
             let task = Task::sample(Arc::new(s), seed);
-            // The scenario was validated and only the tolerance, the reward or the obstacle heights
-            // changed: the task's target is reachable, so building cannot fail on it; keep
+            // The scenario was validated and only the tolerance, the reward or the
+            // obstacles changed (moved only where they keep the start and the target
+            // free): the task's target is reachable, so building cannot fail on it; keep
             // the old env if it does.
             if let Ok(env) = Env::new(task, SimConfig::default()) {
                 self.envs[i] = env;
                 self.built_scale[i] = scale;
+                self.built_shift[i] = shift;
             }
         }
         let o = self.envs[i].reset(seed);
@@ -384,6 +456,13 @@ pub struct Curriculum {
     /// (crates/crane-ppo/REWARD.md, session 8).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub stage_reward: Vec<StageReward>,
+    /// At every stage, each episode moves the scenes' obstacles, all together, by a
+    /// horizontal offset drawn from the episode's seed, up to this in x and in y (m;
+    /// default: none, the obstacles where the scenes have them). A policy that has seen
+    /// its obstacles only at one place learns that place, not what the warning means
+    /// (crates/crane-ppo/REWARD.md, session 9).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacle_shift_m: Option<f64>,
 }
 
 /// A reward term set from a curriculum stage on: `TERM=VALUE` as `train-ppo --reward`
@@ -524,6 +603,14 @@ impl Curriculum {
                 });
             }
         }
+        if let Some(m) = self.obstacle_shift_m
+            && !(m.is_finite() && m >= 0.0)
+        {
+            return Err(PpoError::Config {
+                field: "curriculum.obstacle_shift_m".into(),
+                problem: format!("must be a distance >= 0 (got {m})"),
+            });
+        }
         for r in &self.stage_reward {
             let field = || "curriculum.stage_reward".to_string();
             if r.from_stage as usize > self.reach_tol_m.len() {
@@ -575,6 +662,11 @@ impl Curriculum {
             .as_ref()
             .and_then(|s| s.get(stage).copied())
             .unwrap_or(1.0)
+    }
+
+    /// The largest obstacle offset of an episode (m; 0 without one).
+    pub fn obstacle_shift(&self) -> f64 {
+        self.obstacle_shift_m.unwrap_or(0.0)
     }
 
     /// The reach tolerance of stage `stage` (the scenario's own after the last).

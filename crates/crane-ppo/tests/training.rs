@@ -370,6 +370,7 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
             swing_from_stage: None,
             obstacle_scale: None,
             stage_reward: vec![],
+            obstacle_shift_m: None,
         }
     );
     assert!(
@@ -451,6 +452,7 @@ fn the_swing_term_is_switched_by_the_curriculum_at_reset() {
         swing_from_stage: Some(1),
         obstacle_scale: None,
         stage_reward: vec![],
+        obstacle_shift_m: None,
     };
     assert!(!c.swing_term(0) && c.swing_term(1) && c.swing_term(2));
     c.validate(&s).unwrap();
@@ -516,6 +518,7 @@ fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
         swing_from_stage: None,
         obstacle_scale: Some(vec![0.5, 0.8]),
         stage_reward: vec![],
+        obstacle_shift_m: None,
     };
     c.validate(&s).unwrap();
     assert_eq!(
@@ -580,6 +583,7 @@ fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
         swing_from_stage: None,
         obstacle_scale: None,
         stage_reward: vec![r, "1:p5=500".parse().unwrap(), "2:p5=300".parse().unwrap()],
+        obstacle_shift_m: None,
     };
     c.validate(&s).unwrap();
     let t = |k| c.reward_terms(k);
@@ -687,6 +691,14 @@ fn the_command_line_writes_its_outputs_and_resumes() {
         (
             &["--reach-curriculum", "2", "--curriculum-reward", "1:p4=200"][..],
             "stage_reward",
+        ),
+        (
+            &["--curriculum-obstacle-shift", "1"][..],
+            "--reach-curriculum",
+        ),
+        (
+            &["--reach-curriculum", "2", "--curriculum-obstacle-shift=-1"][..],
+            "obstacle_shift_m",
         ),
     ] {
         let mut a = first.clone();
@@ -809,4 +821,120 @@ fn the_environment_description_records_the_task() {
         task(&["loading_free", "unloading_free"]).as_deref(),
         Some("mixed")
     );
+}
+
+/// Training-scene randomisation: with an obstacle shift every episode moves the scene's
+/// obstacles together by an offset drawn from its seed (within the bound, horizontal,
+/// the same for the same seed, the target unchanged), never within the clearance of the
+/// payload at its start or target (a bound large enough to reach them keeps those
+/// episodes as given), the crane meets the obstacles where they moved to, and 0 is the
+/// scene as given again; a negative or infinite bound is refused.
+#[test]
+fn the_obstacles_move_with_each_episode_under_an_obstacle_shift() {
+    use crane_core::SceneKind;
+    use crane_ppo::SHIFT_CLEARANCE_M;
+    let s = Arc::new(Scenario::by_name("unloading_tripods").unwrap());
+    let centres = |e: &CraneEnv| {
+        e.scenario()
+            .scene
+            .of_kind(SceneKind::Obstacle)
+            .map(|i| i.pose.translation)
+            .collect::<Vec<_>>()
+    };
+    let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
+    let mut obs = [0.0f32; 10];
+    let given = centres(&env);
+    let mut targets = Vec::new();
+    for seed in 0..8 {
+        env.reset(seed, &mut obs);
+        targets.push(obs[3..6].to_vec());
+    }
+    env.set_obstacle_shift(1.0);
+    let mut offsets = Vec::new();
+    for seed in 0..8 {
+        env.reset(seed, &mut obs);
+        assert_eq!(obs[3..6], targets[seed as usize], "the target stays");
+        let d = env.obstacle_offset();
+        assert!(d.x.abs() <= 1.0 && d.y.abs() <= 1.0 && d.z == 0.0, "{d}");
+        let moved = centres(&env);
+        for (m, g) in moved.iter().zip(&given) {
+            assert!((*m - *g - d.as_vec3()).length() < 1e-5, "{m} = {g} + {d}");
+        }
+        offsets.push(d);
+    }
+    assert!(offsets.windows(2).all(|w| w[0] != w[1]), "{offsets:?}");
+    env.reset(3, &mut obs);
+    assert_eq!(
+        env.obstacle_offset(),
+        offsets[3],
+        "the same seed, the same offset"
+    );
+
+    // The low lift into the tripods ends on them where the scene has them; moved 1 m
+    // towards the truck they are met earlier, moved away later.
+    let ends = |e: &mut CraneEnv, obs: &mut [f32]| {
+        let (r, end) = low_lift_past_the_tripods(e, obs);
+        assert!(
+            matches!(&end, Some(Outcome::Collision { with }) if with.starts_with("tripod")),
+            "{end:?}"
+        );
+        r.len()
+    };
+    env.set_obstacle_shift(0.0);
+    let at_given = ends(&mut env, &mut obs);
+    assert_eq!(env.obstacle_offset(), crane_core::DVec3::ZERO);
+    env.set_obstacle_shift(1.0);
+    let at_shift = ends(&mut env, &mut obs);
+    let dy = env.obstacle_offset().y;
+    assert!(dy.abs() > 0.2, "seed 3 moves them in y: {dy}");
+    assert_eq!(
+        at_shift < at_given,
+        dy < 0.0,
+        "{at_shift} vs {at_given} steps, dy {dy}"
+    );
+
+    // A bound of 6 m would put the tripods on the truck's payload or the target for some
+    // seeds: those episodes keep the scene as given, the others keep their clearance.
+    env.set_obstacle_shift(6.0);
+    let pad = s.payload.padded_shape(SHIFT_CLEARANCE_M);
+    let (mut kept, mut moved) = (0, 0);
+    for seed in 0..60 {
+        env.reset(seed, &mut obs);
+        let target = Task::sample(Arc::clone(&s), seed).target;
+        if env.obstacle_offset() == crane_core::DVec3::ZERO {
+            kept += 1;
+            continue;
+        }
+        moved += 1;
+        let sc = env.scenario();
+        for c in [s.payload.start, target] {
+            let pose = s.payload.pose_at(c, s.payload.yaw_rad);
+            let hits: Vec<_> = sc
+                .scene
+                .intersecting(pad.as_ref(), &pose)
+                .into_iter()
+                .filter(|n| n.starts_with("tripod"))
+                .collect();
+            assert!(hits.is_empty(), "seed {seed}: {hits:?} at {c}");
+        }
+    }
+    assert!(kept > 0 && moved > 0, "{kept} kept, {moved} moved");
+
+    let mut c = crane_ppo::Curriculum {
+        reach_tol_m: vec![2.0, 1.0],
+        advance_success: 0.7,
+        min_episodes: 100,
+        max_stage_steps: None,
+        swing_from_stage: None,
+        obstacle_scale: None,
+        stage_reward: vec![],
+        obstacle_shift_m: Some(1.0),
+    };
+    c.validate(&s).unwrap();
+    assert_eq!(c.obstacle_shift(), 1.0);
+    for bad in [-0.5, f64::INFINITY, f64::NAN] {
+        c.obstacle_shift_m = Some(bad);
+        let e = c.validate(&s).unwrap_err().to_string();
+        assert!(e.contains("obstacle_shift_m"), "{bad}: {e}");
+    }
 }
