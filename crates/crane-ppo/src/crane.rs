@@ -555,6 +555,21 @@ impl PpoScenarioConfig {
 }
 
 impl Curriculum {
+    /// A curriculum over the reach tolerances `reach_tol_m` and nothing else, with the
+    /// defaults of a `[planners.ppo.curriculum]` table that gives only them.
+    pub fn over(reach_tol_m: Vec<f64>) -> Curriculum {
+        Curriculum {
+            reach_tol_m,
+            advance_success: default_advance(),
+            min_episodes: default_min_episodes(),
+            max_stage_steps: None,
+            swing_from_stage: None,
+            obstacle_scale: None,
+            stage_reward: Vec::new(),
+            obstacle_shift_m: None,
+        }
+    }
+
     /// Checks that the stages are finite, decreasing and above the scenario's tolerance.
     pub fn validate(&self, scenario: &Scenario) -> Result<(), PpoError> {
         let bad = |why: String| {

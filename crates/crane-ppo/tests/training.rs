@@ -363,14 +363,8 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
     assert_eq!(
         c,
         Curriculum {
-            reach_tol_m: vec![2.0, 1.0],
             advance_success: 0.6,
-            min_episodes: 100,
-            max_stage_steps: None,
-            swing_from_stage: None,
-            obstacle_scale: None,
-            stage_reward: vec![],
-            obstacle_shift_m: None,
+            ..Curriculum::over(vec![2.0, 1.0])
         }
     );
     assert!(
@@ -445,14 +439,8 @@ fn the_swing_term_is_switched_by_the_curriculum_at_reset() {
     );
 
     let mut c = crane_ppo::Curriculum {
-        reach_tol_m: vec![2.0, 1.0],
-        advance_success: 0.7,
-        min_episodes: 100,
-        max_stage_steps: None,
         swing_from_stage: Some(1),
-        obstacle_scale: None,
-        stage_reward: vec![],
-        obstacle_shift_m: None,
+        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
     };
     assert!(!c.swing_term(0) && c.swing_term(1) && c.swing_term(2));
     c.validate(&s).unwrap();
@@ -511,14 +499,8 @@ fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
     assert_eq!(run(&mut env, &mut obs), full, "the scenes as given again");
 
     let mut c = crane_ppo::Curriculum {
-        reach_tol_m: vec![2.0, 1.0],
-        advance_success: 0.7,
-        min_episodes: 100,
-        max_stage_steps: None,
-        swing_from_stage: None,
         obstacle_scale: Some(vec![0.5, 0.8]),
-        stage_reward: vec![],
-        obstacle_shift_m: None,
+        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
     };
     c.validate(&s).unwrap();
     assert_eq!(
@@ -576,14 +558,8 @@ fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
     let r: StageReward = "2:p4=-200".parse().unwrap();
     assert_eq!((r.from_stage, &*r.term, &*r.value), (2, "p4", "-200"));
     let mut c = Curriculum {
-        reach_tol_m: vec![2.0, 1.0],
-        advance_success: 0.7,
-        min_episodes: 100,
-        max_stage_steps: None,
-        swing_from_stage: None,
-        obstacle_scale: None,
         stage_reward: vec![r, "1:p5=500".parse().unwrap(), "2:p5=300".parse().unwrap()],
-        obstacle_shift_m: None,
+        ..Curriculum::over(vec![2.0, 1.0])
     };
     c.validate(&s).unwrap();
     let t = |k| c.reward_terms(k);
@@ -921,14 +897,8 @@ fn the_obstacles_move_with_each_episode_under_an_obstacle_shift() {
     assert!(kept > 0 && moved > 0, "{kept} kept, {moved} moved");
 
     let mut c = crane_ppo::Curriculum {
-        reach_tol_m: vec![2.0, 1.0],
-        advance_success: 0.7,
-        min_episodes: 100,
-        max_stage_steps: None,
-        swing_from_stage: None,
-        obstacle_scale: None,
-        stage_reward: vec![],
         obstacle_shift_m: Some(1.0),
+        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
     };
     c.validate(&s).unwrap();
     assert_eq!(c.obstacle_shift(), 1.0);
