@@ -366,6 +366,9 @@ impl PpoEnv for CraneEnv {
         let now = self.envs[i].scenario();
         let scale = self.obstacle_scale;
         let shift = draw_obstacle_offset(&self.base[i], seed, self.obstacle_shift, scale);
+        // A new env is built reset to this episode's task (the seed's target): its state is
+        // the one `reset(seed)` would build again.
+        let mut built = false;
         if tol != now.limits.reach_tol_m
             || reward != now.reward
             || scale != self.built_scale[i]
@@ -389,9 +392,14 @@ impl PpoEnv for CraneEnv {
                 self.envs[i] = env;
                 self.built_scale[i] = scale;
                 self.built_shift[i] = shift;
+                built = true;
             }
         }
-        let o = self.envs[i].reset(seed);
+        let o = if built {
+            self.envs[i].observe()
+        } else {
+            self.envs[i].reset(seed)
+        };
         self.layout.write(&o, obs);
     }
 

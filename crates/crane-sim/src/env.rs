@@ -58,6 +58,18 @@ pub struct Step {
 /// Height above its start at which the payload counts as lifted off (m).
 const LIFT_OFF_M: f64 = 0.05;
 
+/// The boom tip above `task`'s target must be within the crane's reach.
+fn check_reachable(s: &Scenario, task: &Task) -> Result<(), SimError> {
+    if s.crane.reachable(s.tip_for(task.target)) {
+        Ok(())
+    } else {
+        Err(SimError::Unreachable {
+            scenario: s.name.clone(),
+            target: task.target,
+        })
+    }
+}
+
 /// The crane's joints at the start: the tip over the payload, the turntable turned the
 /// short way towards the target (as an operator would).
 fn start_joints(s: &Scenario, target: DVec3) -> JointPos {
@@ -88,6 +100,7 @@ impl Env {
     pub fn new(task: Task, cfg: SimConfig) -> Result<Env, SimError> {
         cfg.validate()?;
         let s = Arc::clone(&task.scenario);
+        check_reachable(&s, &task)?;
         let lidar_dirs = s.lidar.directions().iter().map(|d| d.as_vec3()).collect();
         let q = start_joints(&s, task.target);
         let world = CraneWorld::build(&s, &q, &cfg);
@@ -106,7 +119,7 @@ impl Env {
             lidar: Vec::new(),
             done: None,
         };
-        env.reset_to(task)?;
+        env.start(task, &q);
         Ok(env)
     }
 
@@ -123,24 +136,24 @@ impl Env {
     /// Resets to a given task of the same scenario.
     pub fn reset_to(&mut self, task: Task) -> Result<Observation, SimError> {
         let s = Arc::clone(&self.scenario);
-        if !s.crane.reachable(s.tip_for(task.target)) {
-            return Err(SimError::Unreachable {
-                scenario: s.name.clone(),
-                target: task.target,
-            });
-        }
-        let tip = s.tip_for(s.payload.start);
+        check_reachable(&s, &task)?;
         let q = start_joints(&s, task.target);
         self.world = CraneWorld::build(&s, &q, &self.cfg);
+        self.start(task, &q);
+        Ok(self.observe())
+    }
+
+    /// The actuators, the tip command and the episode's counters at the start of `task`,
+    /// for a world just built at the start joints `q`.
+    fn start(&mut self, task: Task, q: &JointPos) {
         self.act = [q.slew_rad, q.luff_rad, q.boom_m].map(|pos| Actuator { pos, vel: 0.0 });
-        self.tip_cmd = tip;
+        self.tip_cmd = self.scenario.tip_for(self.scenario.payload.start);
         self.task = task;
         self.steps = 0;
         self.time_s = 0.0;
         self.lifted = false;
         self.tip_vel = DVec3::ZERO;
         self.done = None;
-        Ok(self.observe())
     }
 
     /// The task being run.
