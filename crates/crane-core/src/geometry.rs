@@ -108,6 +108,22 @@ impl StaticScene {
         self.items.iter().filter(move |i| i.kind == kind)
     }
 
+    /// The distance from `shape` at `pose` to the nearest obstacle (kind
+    /// [`SceneKind::Obstacle`]), or `None` when the scene has none (m; 0 when touching).
+    pub fn obstacle_distance(
+        &self,
+        shape: &dyn parry3d::shape::Shape,
+        pose: &Pose3,
+    ) -> Option<f64> {
+        self.of_kind(SceneKind::Obstacle)
+            .filter_map(|item| {
+                parry3d::query::distance(&item.pose, item.shape.as_ref(), pose, shape)
+                    .ok()
+                    .map(|d| f64::from(d.distance))
+            })
+            .reduce(f64::min)
+    }
+
     /// The names of all items that intersect `shape` at `pose`.
     pub fn intersecting(&self, shape: &dyn parry3d::shape::Shape, pose: &Pose3) -> Vec<&str> {
         self.items

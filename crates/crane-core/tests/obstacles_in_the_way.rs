@@ -115,3 +115,35 @@ fn obstacle_heights_scale_about_the_ground() {
     // The point that was inside the taller scanner is free now.
     assert!(s.scene.intersecting(&probe, &at).is_empty());
 }
+
+#[test]
+fn the_distance_to_the_nearest_obstacle() {
+    let s = Scenario::by_name("unloading_lidar").expect("scenario");
+    let ball = parry3d::shape::Ball::new(0.05);
+    let at = |x: f32, y: f32, z: f32| {
+        glamx::Pose3::from_parts(glamx::Vec3::new(x, y, z), glamx::Quat::IDENTITY)
+    };
+    // 1.5 m above the first scanner's top (z = 1.5): the scanner is the nearest.
+    let d = s
+        .scene
+        .obstacle_distance(&ball, &at(-4.3, 4.0, 3.05))
+        .expect("obstacles");
+    assert!((d - 1.5).abs() < 1e-4, "{d}");
+    // 2 m beside the desk's far side (y = 4.5), at its height.
+    let d = s
+        .scene
+        .obstacle_distance(&ball, &at(-3.5, 6.55, 0.5))
+        .expect("obstacles");
+    assert!((d - 2.0).abs() < 1e-4, "{d}");
+    // Touching is 0, and the truck, the ground and the environment do not count.
+    let d = s
+        .scene
+        .obstacle_distance(&ball, &at(-3.5, 4.0, 0.5))
+        .expect("obstacles");
+    assert_eq!(d, 0.0);
+    let free = Scenario::by_name("unloading_free").expect("scenario");
+    assert_eq!(
+        free.scene.obstacle_distance(&ball, &at(-3.8, 0.0, 1.35)),
+        None
+    );
+}

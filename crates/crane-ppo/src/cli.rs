@@ -20,7 +20,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use crate::checkpoint::{Checkpoint, write_atomic};
 use crate::config::PpoConfig;
 use crate::crane::{
-    CraneEnv, Curriculum, ObsLayout, PpoScenarioConfig, StageReward, mix_info, mix_len,
+    CraneEnv, Curriculum, NearTargets, ObsLayout, PpoScenarioConfig, StageReward, mix_info, mix_len,
 };
 use crate::curve::{CurveRow, LearningCurve};
 use crate::select::{VALIDATION_SEED, checkpoints_in, select};
@@ -153,6 +153,12 @@ pub struct Args {
     /// scene as given). Evaluation and checkpoint selection see the scenes as given.
     #[arg(long, value_name = "M")]
     pub curriculum_obstacle_shift: Option<f64>,
+    /// With `--reach-curriculum`: from stage STAGE on (0-based), each training episode
+    /// draws DRAWS targets from the region and uses the one nearest to an obstacle (more
+    /// episodes at the targets just behind one); scenes without obstacles draw as before.
+    /// Evaluation and checkpoint selection draw their targets as the scenes do.
+    #[arg(long, value_name = "STAGE:DRAWS")]
+    pub curriculum_near_targets: Option<String>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -218,8 +224,10 @@ fn apply_stage(
     let scale = c.obstacle_scale(stage);
     let terms = c.reward_terms(stage);
     let shift = c.obstacle_shift();
+    let draws = c.target_draws(stage);
     trainer.envs_mut().for_each(|e| {
         e.set_obstacle_shift(shift);
+        e.set_target_draws(draws);
         e.set_reach_tol(tol);
         e.set_swing_term(swing);
         e.set_stage_reward(&terms)
@@ -345,6 +353,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 "curriculum_obstacle_shift",
                 "holds at",
             ),
+            (
+                args.curriculum_near_targets.is_some(),
+                "curriculum_near_targets",
+                "starts at",
+            ),
         ];
         if let Some((_, field, verb)) = staged.into_iter().find(|(given, _, _)| *given) {
             return Err(PpoError::Config {
@@ -358,6 +371,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
         .iter()
         .map(|s| s.parse::<StageReward>())
         .collect::<Result<Vec<_>, _>>()?;
+    let near_targets = args
+        .curriculum_near_targets
+        .as_deref()
+        .map(str::parse::<NearTargets>)
+        .transpose()?;
     let curriculum = if args.no_curriculum {
         None
     } else if !args.reach_curriculum.is_empty() {
@@ -371,6 +389,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 .then(|| args.curriculum_obstacle_scale.clone()),
             stage_reward,
             obstacle_shift_m: args.curriculum_obstacle_shift,
+            near_targets,
         };
         Some(c)
     } else {
@@ -505,6 +524,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                         .iter()
                         .filter(|r| r.from_stage == stage as u32)
                         .map(|r| format!(", reward {}={}", r.term, r.value))
+                        .chain(
+                            c.near_targets
+                                .filter(|n| n.from_stage == stage as u32)
+                                .map(|n| format!(", nearest of {} targets", n.draws)),
+                        )
                         .collect::<String>(),
                     it.steps_done,
                     if succeeded {
@@ -523,6 +547,12 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 row.insert("reach_tol_m".into(), tol.into());
                 if c.obstacle_scale.is_some() {
                     row.insert("obstacle_scale".into(), c.obstacle_scale(stage).into());
+                }
+                if c.near_targets.is_some() {
+                    row.insert(
+                        "target_draws".into(),
+                        i64::from(c.target_draws(stage)).into(),
+                    );
                 }
                 let terms = c.reward_terms(stage);
                 if !terms.is_empty() {

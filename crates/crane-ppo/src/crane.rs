@@ -128,6 +128,9 @@ pub struct CraneEnv {
     obstacle_shift: f64,
     /// The obstacle offset each of `envs` was built with.
     built_shift: Vec<DVec3>,
+    /// Targets drawn per episode, of which the one nearest to an obstacle is used (1: the
+    /// seed's own target).
+    target_draws: u32,
     layout: ObsLayout,
     len: usize,
     last_outcome: Option<Outcome>,
@@ -154,6 +157,7 @@ impl CraneEnv {
             built_scale: vec![1.0; envs.len()],
             obstacle_shift: 0.0,
             built_shift: vec![DVec3::ZERO; envs.len()],
+            target_draws: 1,
             envs,
             base: scenarios.to_vec(),
             current: 0,
@@ -245,6 +249,14 @@ impl CraneEnv {
         self.obstacle_shift = max_m;
     }
 
+    /// From the next episode on, draws `draws` targets from the region for each episode
+    /// and uses the one nearest to an obstacle of its scene (a curriculum's focus on the
+    /// targets just behind an obstacle, see [`near_target_seed`]); 1 is the seed's own
+    /// target. Scenes without obstacles draw as with 1.
+    pub fn set_target_draws(&mut self, draws: u32) {
+        self.target_draws = draws.max(1);
+    }
+
     /// The obstacle offset of the current episode (m).
     pub fn obstacle_offset(&self) -> DVec3 {
         self.built_shift[self.current]
@@ -326,6 +338,42 @@ fn draw_obstacle_offset(scenario: &Arc<Scenario>, seed: u64, max_m: f64, scale: 
     if blocked { DVec3::ZERO } else { d }
 }
 
+/// The seed whose target an episode of `seed` uses when `draws` targets are drawn from the
+/// region of `scenario` and the one nearest to an obstacle is kept: the candidates are
+/// `seed` itself and `draws - 1` seeds derived from it, each giving its target as
+/// `Task::sample` draws it; the distance is the payload's (at the target, in the start's
+/// yaw) to the nearest obstacle of the scene as given. The first of equal ones wins, so
+/// `draws` 1, or a scene without obstacles, gives `seed`.
+pub fn near_target_seed(scenario: &Arc<Scenario>, seed: u64, draws: u32) -> u64 {
+    if draws <= 1 {
+        return seed;
+    }
+    let p = &scenario.payload;
+    let shape = p.shape();
+    let distance = |s: u64| {
+        let target = Task::sample(Arc::clone(scenario), s).target;
+        scenario
+            .scene
+            .obstacle_distance(shape.as_ref(), &p.pose_at(target, p.yaw_rad))
+    };
+    let Some(mut best_d) = distance(seed) else {
+        return seed;
+    };
+    let mut best = seed;
+    for j in 1..u64::from(draws) {
+        let s = Task::episode_seed(seed ^ NEAR_TARGET_SALT, j as u32);
+        if let Some(d) = distance(s)
+            && d < best_d
+        {
+            (best, best_d) = (s, d);
+        }
+    }
+    best
+}
+
+/// Mixed into an episode seed before deriving the extra target draws from it.
+const NEAR_TARGET_SALT: u64 = 0x4e45_4152_5447_5453;
+
 /// The ChaCha stream of the obstacle offset (the target is drawn on stream 0).
 const SHIFT_STREAM: u64 = 0x0053_4849_4654;
 
@@ -365,6 +413,7 @@ impl PpoEnv for CraneEnv {
         }
         let now = self.envs[i].scenario();
         let scale = self.obstacle_scale;
+        let seed = near_target_seed(&self.base[i], seed, self.target_draws);
         let shift = draw_obstacle_offset(&self.base[i], seed, self.obstacle_shift, scale);
         // A new env is built reset to this episode's task (the seed's target): its state is
         // the one `reset(seed)` would build again.
@@ -471,6 +520,40 @@ pub struct Curriculum {
     /// (crates/crane-ppo/REWARD.md, session 9).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obstacle_shift_m: Option<f64>,
+    /// From a stage on, each training episode draws this many targets and uses the one
+    /// nearest to an obstacle (default: none, one target as drawn). The targets just
+    /// behind an obstacle, with a steep descent after it, are the ones a policy misses
+    /// (crates/crane-ppo/REWARD.md, session 10); scenes without obstacles draw as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near_targets: Option<NearTargets>,
+}
+
+/// More training episodes at the targets nearest to an obstacle: from stage `from_stage`
+/// (0-based) to the end of the run, each episode draws `draws` targets and keeps the one
+/// nearest to an obstacle of its scene. Read as `STAGE:DRAWS`, e.g. `4:2`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NearTargets {
+    /// The first stage that draws several targets.
+    pub from_stage: u32,
+    /// Targets drawn per episode (at least 1; 1 is one target as drawn).
+    pub draws: u32,
+}
+
+impl FromStr for NearTargets {
+    type Err = PpoError;
+
+    fn from_str(s: &str) -> Result<NearTargets, PpoError> {
+        let bad = || PpoError::Config {
+            field: "curriculum.near_targets".into(),
+            problem: format!("`{s}` is not STAGE:DRAWS (e.g. 4:2)"),
+        };
+        let (stage, draws) = s.split_once(':').ok_or_else(bad)?;
+        Ok(NearTargets {
+            from_stage: stage.trim().parse().map_err(|_| bad())?,
+            draws: draws.trim().parse().map_err(|_| bad())?,
+        })
+    }
 }
 
 /// A reward term set from a curriculum stage on: `TERM=VALUE` as `train-ppo --reward`
@@ -575,6 +658,7 @@ impl Curriculum {
             obstacle_scale: None,
             stage_reward: Vec::new(),
             obstacle_shift_m: None,
+            near_targets: None,
         }
     }
 
@@ -634,6 +718,24 @@ impl Curriculum {
                 problem: format!("must be a distance >= 0 (got {m})"),
             });
         }
+        if let Some(n) = self.near_targets {
+            if n.from_stage as usize > self.reach_tol_m.len() {
+                return Err(PpoError::Config {
+                    field: "curriculum.near_targets".into(),
+                    problem: format!(
+                        "stage {} does not exist: the curriculum has stages 0..={}",
+                        n.from_stage,
+                        self.reach_tol_m.len()
+                    ),
+                });
+            }
+            if n.draws == 0 {
+                return Err(PpoError::Config {
+                    field: "curriculum.near_targets".into(),
+                    problem: "draws must be at least 1".into(),
+                });
+            }
+        }
         for r in &self.stage_reward {
             let field = || "curriculum.stage_reward".to_string();
             if r.from_stage as usize > self.reach_tol_m.len() {
@@ -685,6 +787,14 @@ impl Curriculum {
             .as_ref()
             .and_then(|s| s.get(stage).copied())
             .unwrap_or(1.0)
+    }
+
+    /// Targets drawn per episode at stage `stage` (1 before `near_targets` starts, or
+    /// without it).
+    pub fn target_draws(&self, stage: usize) -> u32 {
+        self.near_targets
+            .filter(|n| stage >= n.from_stage as usize)
+            .map_or(1, |n| n.draws)
     }
 
     /// The largest obstacle offset of an episode (m; 0 without one).

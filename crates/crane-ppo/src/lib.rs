@@ -61,8 +61,8 @@ use std::path::PathBuf;
 pub use checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
 pub use config::PpoConfig;
 pub use crane::{
-    CraneEnv, Curriculum, MIXED_TASK, ObsLayout, PpoController, PpoScenarioConfig,
-    SHIFT_CLEARANCE_M, StageReward, env_info, mix_info, mix_len,
+    CraneEnv, Curriculum, MIXED_TASK, NearTargets, ObsLayout, PpoController, PpoScenarioConfig,
+    SHIFT_CLEARANCE_M, StageReward, env_info, mix_info, mix_len, near_target_seed,
 };
 pub use curve::{CurveRow, LearningCurve};
 pub use env::{EnvStep, PointMass, PpoEnv};

@@ -676,6 +676,23 @@ fn the_command_line_writes_its_outputs_and_resumes() {
             &["--reach-curriculum", "2", "--curriculum-obstacle-shift=-1"][..],
             "obstacle_shift_m",
         ),
+        (
+            &["--curriculum-near-targets", "0:2"][..],
+            "--reach-curriculum",
+        ),
+        (
+            &[
+                "--reach-curriculum",
+                "2",
+                "--curriculum-near-targets",
+                "2:2",
+            ][..],
+            "near_targets",
+        ),
+        (
+            &["--reach-curriculum", "2", "--curriculum-near-targets", "2"][..],
+            "near_targets",
+        ),
     ] {
         let mut a = first.clone();
         a.extend(extra.iter().map(|s| s.to_string()));
@@ -906,5 +923,88 @@ fn the_obstacles_move_with_each_episode_under_an_obstacle_shift() {
         c.obstacle_shift_m = Some(bad);
         let e = c.validate(&s).unwrap_err().to_string();
         assert!(e.contains("obstacle_shift_m"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn the_near_targets_stage_draws_the_target_nearest_to_an_obstacle() {
+    use crane_ppo::{NearTargets, near_target_seed};
+    let s = Arc::new(Scenario::by_name("unloading_tripods").unwrap());
+    let p = &s.payload;
+    let shape = p.shape();
+    let gap = |t: &[f32]| {
+        let c = crane_core::DVec3::new(f64::from(t[0]), f64::from(t[1]), f64::from(t[2]));
+        s.scene
+            .obstacle_distance(shape.as_ref(), &p.pose_at(c, p.yaw_rad))
+            .unwrap()
+    };
+    let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
+    let mut obs = [0.0f32; 10];
+    let mut one = Vec::new();
+    for seed in 0..40 {
+        env.reset(seed, &mut obs);
+        one.push(obs[3..6].to_vec());
+    }
+    env.set_target_draws(3);
+    let (mut changed, mut sum_one, mut sum_three) = (0, 0.0, 0.0);
+    for seed in 0..40u64 {
+        env.reset(seed, &mut obs);
+        let t = obs[3..6].to_vec();
+        let own = &one[seed as usize];
+        let expect = Task::sample(Arc::clone(&s), near_target_seed(&s, seed, 3)).target;
+        assert!(
+            (expect.as_vec3().to_array()[..] == t[..]),
+            "{expect} vs {t:?}"
+        );
+        assert!(
+            gap(&t) <= gap(own),
+            "seed {seed}: {t:?} is further than {own:?}"
+        );
+        changed += usize::from(t != *own);
+        sum_one += gap(own);
+        sum_three += gap(&t);
+    }
+    assert!(changed > 10, "only {changed} of 40 targets changed");
+    assert!(
+        sum_three < 0.8 * sum_one,
+        "mean gap {} vs {}",
+        sum_three / 40.0,
+        sum_one / 40.0
+    );
+    env.set_target_draws(1);
+    env.reset(7, &mut obs);
+    assert_eq!(obs[3..6], one[7], "back to the seed's own target");
+
+    // A scene without obstacles draws as before.
+    let free = Arc::new(Scenario::by_name("unloading_free").unwrap());
+    for seed in 0..10 {
+        assert_eq!(near_target_seed(&free, seed, 3), seed);
+    }
+
+    let mut c = crane_ppo::Curriculum {
+        near_targets: Some("2:3".parse().unwrap()),
+        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
+    };
+    c.validate(&s).unwrap();
+    assert_eq!(
+        (c.target_draws(0), c.target_draws(1), c.target_draws(2)),
+        (1, 1, 3)
+    );
+    for bad in [
+        NearTargets {
+            from_stage: 3,
+            draws: 2,
+        },
+        NearTargets {
+            from_stage: 1,
+            draws: 0,
+        },
+    ] {
+        c.near_targets = Some(bad);
+        let e = c.validate(&s).unwrap_err().to_string();
+        assert!(e.contains("near_targets"), "{bad:?}: {e}");
+    }
+    for bad in ["4", "a:2", "1:-1"] {
+        assert!(bad.parse::<NearTargets>().is_err(), "{bad}");
     }
 }
