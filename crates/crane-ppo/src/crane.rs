@@ -548,12 +548,18 @@ impl FromStr for NearTargets {
             field: "curriculum.near_targets".into(),
             problem: format!("`{s}` is not STAGE:DRAWS (e.g. 4:2)"),
         };
-        let (stage, draws) = s.split_once(':').ok_or_else(bad)?;
+        let (from_stage, draws) = split_stage(s, &bad)?;
         Ok(NearTargets {
-            from_stage: stage.trim().parse().map_err(|_| bad())?,
+            from_stage,
             draws: draws.trim().parse().map_err(|_| bad())?,
         })
     }
+}
+
+/// Splits `STAGE:REST` into the stage number and the rest, `bad()` when it is not one.
+fn split_stage<'a>(s: &'a str, bad: &dyn Fn() -> PpoError) -> Result<(u32, &'a str), PpoError> {
+    let (stage, rest) = s.split_once(':').ok_or_else(bad)?;
+    Ok((stage.trim().parse().map_err(|_| bad())?, rest))
 }
 
 /// A reward term set from a curriculum stage on: `TERM=VALUE` as `train-ppo --reward`
@@ -578,10 +584,10 @@ impl FromStr for StageReward {
             field: "curriculum.stage_reward".into(),
             problem: format!("`{s}` is not STAGE:TERM=VALUE (e.g. 3:p4=-200)"),
         };
-        let (stage, tv) = s.split_once(':').ok_or_else(bad)?;
+        let (from_stage, tv) = split_stage(s, &bad)?;
         let (term, value) = tv.split_once('=').ok_or_else(bad)?;
         Ok(StageReward {
-            from_stage: stage.trim().parse().map_err(|_| bad())?,
+            from_stage,
             term: term.trim().into(),
             value: value.trim().into(),
         })
