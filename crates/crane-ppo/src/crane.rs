@@ -687,16 +687,8 @@ impl Curriculum {
             }
             prev = t;
         }
-        if let Some(k) = self.swing_from_stage
-            && k as usize > self.reach_tol_m.len()
-        {
-            return Err(PpoError::Config {
-                field: "curriculum.swing_from_stage".into(),
-                problem: format!(
-                    "stage {k} does not exist: the curriculum has stages 0..={}",
-                    self.reach_tol_m.len()
-                ),
-            });
+        if let Some(k) = self.swing_from_stage {
+            self.check_stage("curriculum.swing_from_stage", k)?;
         }
         if let Some(sc) = &self.obstacle_scale {
             if sc.len() != self.reach_tol_m.len() {
@@ -725,16 +717,7 @@ impl Curriculum {
             });
         }
         if let Some(n) = self.near_targets {
-            if n.from_stage as usize > self.reach_tol_m.len() {
-                return Err(PpoError::Config {
-                    field: "curriculum.near_targets".into(),
-                    problem: format!(
-                        "stage {} does not exist: the curriculum has stages 0..={}",
-                        n.from_stage,
-                        self.reach_tol_m.len()
-                    ),
-                });
-            }
+            self.check_stage("curriculum.near_targets", n.from_stage)?;
             if n.draws == 0 {
                 return Err(PpoError::Config {
                     field: "curriculum.near_targets".into(),
@@ -767,6 +750,21 @@ impl Curriculum {
             return Err(PpoError::Config {
                 field: "curriculum.advance_success".into(),
                 problem: "must be in (0, 1]".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// That stage `k`, which `field` starts at, is one of the curriculum's (0 to the
+    /// scenario's own final stage).
+    fn check_stage(&self, field: &str, k: u32) -> Result<(), PpoError> {
+        if k as usize > self.reach_tol_m.len() {
+            return Err(PpoError::Config {
+                field: field.into(),
+                problem: format!(
+                    "stage {k} does not exist: the curriculum has stages 0..={}",
+                    self.reach_tol_m.len()
+                ),
             });
         }
         Ok(())

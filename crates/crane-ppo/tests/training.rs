@@ -952,10 +952,7 @@ fn the_near_targets_stage_draws_the_target_nearest_to_an_obstacle() {
         let t = obs[3..6].to_vec();
         let own = &one[seed as usize];
         let expect = Task::sample(Arc::clone(&s), near_target_seed(&s, seed, 3)).target;
-        assert!(
-            (expect.as_vec3().to_array()[..] == t[..]),
-            "{expect} vs {t:?}"
-        );
+        assert_eq!(expect.as_vec3().to_array()[..], t[..], "seed {seed}");
         assert!(
             gap(&t) <= gap(own),
             "seed {seed}: {t:?} is further than {own:?}"
