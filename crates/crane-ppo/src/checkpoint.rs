@@ -1,7 +1,7 @@
 //! The checkpoint file: one file holding the format version, the observation layout, the
 //! resolved configuration, the observation normaliser, the training progress, a
-//! description of the training environment, the weights and (for resuming) the optimiser
-//! state.
+//! description of the training environment, the weights, (for resuming) the optimiser
+//! state and, when the run averages its weights, the averaged weights the policy acts with.
 //!
 //! Layout of a `.ppo` file, all lengths little-endian `u64`:
 //! ```text
@@ -9,7 +9,10 @@
 //! len, header               TOML: [`CheckpointMeta`], starting with `format_version`
 //! len, weights              burnpack bytes of the actor-critic (burn's `ModuleRecord`)
 //! len, optimizer            burnpack bytes of the Adam state (len 0: none)
+//! len, averaged             burnpack bytes of the averaged network (len 0: none; version 2)
 //! ```
+//! Version 1 files, written before weight averaging, end after the optimiser section and
+//! are read as files without averaged weights.
 //! The header is text so that a person can read what a model is (`head -c 2000 m.ppo`).
 //! Files are written to a temporary file in the same directory and renamed into place.
 
@@ -25,9 +28,10 @@ use crate::norm::{RewardScaler, RunningNorm};
 /// The first bytes of every checkpoint file.
 pub const MAGIC: &[u8; 10] = b"CRANE-PPO\n";
 
-/// The version of the checkpoint format this crate reads and writes. Bump it whenever the
-/// header, the network or the observation layouts change meaning.
-pub const FORMAT_VERSION: u32 = 1;
+/// The version of the checkpoint format this crate writes (it reads this one and version
+/// 1). Bump it whenever the header, the sections, the network or the observation layouts
+/// change meaning.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Which observation vector a policy reads: a name and a length.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,6 +89,9 @@ pub struct Checkpoint {
     pub weights: Vec<u8>,
     /// Burnpack bytes of the optimiser state, if saved.
     pub optimizer: Option<Vec<u8>>,
+    /// Burnpack bytes of the averaged network ([`PpoConfig::policy_average`]), if the run
+    /// keeps one: the policy acts with these, training resumes from `weights`.
+    pub averaged: Option<Vec<u8>>,
 }
 
 fn bad(path: &Path, problem: impl Into<String>) -> PpoError {
@@ -118,10 +125,17 @@ impl Checkpoint {
         let header = toml::to_string(&self.meta)
             .map_err(|e| PpoError::Checkpoint(format!("header: {e}")))?;
         let opt: &[u8] = self.optimizer.as_deref().unwrap_or(&[]);
-        let mut out =
-            Vec::with_capacity(MAGIC.len() + 24 + header.len() + self.weights.len() + opt.len());
+        let avg: &[u8] = self.averaged.as_deref().unwrap_or(&[]);
+        let mut out = Vec::with_capacity(
+            MAGIC.len() + 32 + header.len() + self.weights.len() + opt.len() + avg.len(),
+        );
         out.extend_from_slice(MAGIC);
-        for section in [header.as_bytes(), &self.weights, opt] {
+        let sections: &[&[u8]] = if self.meta.format_version == 1 {
+            &[header.as_bytes(), &self.weights, opt]
+        } else {
+            &[header.as_bytes(), &self.weights, opt, avg]
+        };
+        for section in sections {
             out.extend_from_slice(&(section.len() as u64).to_le_bytes());
             out.extend_from_slice(section);
         }
@@ -141,11 +155,11 @@ impl Checkpoint {
         let table: toml::Table = header
             .parse()
             .map_err(|e| bad(path, format!("header is not TOML: {e}")))?;
-        match table
+        let version = table
             .get("format_version")
-            .and_then(toml::Value::as_integer)
-        {
-            Some(v) if v == i64::from(FORMAT_VERSION) => {}
+            .and_then(toml::Value::as_integer);
+        match version {
+            Some(v) if v == 1 || v == i64::from(FORMAT_VERSION) => {}
             Some(v) => {
                 return Err(PpoError::FormatVersion {
                     path: path.to_path_buf(),
@@ -177,6 +191,11 @@ impl Checkpoint {
         }
         let weights = take_section(&mut rest, "weights", path)?.to_vec();
         let opt = take_section(&mut rest, "optimizer", path)?;
+        let avg = if version == Some(1) {
+            &[][..]
+        } else {
+            take_section(&mut rest, "averaged weights", path)?
+        };
         if !rest.is_empty() {
             return Err(bad(
                 path,
@@ -187,6 +206,7 @@ impl Checkpoint {
             meta,
             weights,
             optimizer: (!opt.is_empty()).then(|| opt.to_vec()),
+            averaged: (!avg.is_empty()).then(|| avg.to_vec()),
         })
     }
 

@@ -116,6 +116,11 @@ pub struct Args {
     /// Stop an update early above this approximate KL.
     #[arg(long)]
     pub target_kl: Option<f64>,
+    /// Act with an exponential moving average of the weights, `avg = DECAY * avg + (1 -
+    /// DECAY) * weights` after every update, in (0, 1): the checkpoints' policies (and so
+    /// the chosen model) are the averaged network; training goes on with the weights.
+    #[arg(long, value_name = "DECAY")]
+    pub policy_average: Option<f64>,
     /// Do not scale rewards by the running return std.
     #[arg(long)]
     pub no_norm_reward: bool,
@@ -265,6 +270,7 @@ impl Args {
                 .unwrap_or(PpoConfig::default().init_log_std),
             threads: self.threads,
             hidden: self.hidden.clone(),
+            policy_average: self.policy_average,
             ..PpoConfig::default()
         }
     }

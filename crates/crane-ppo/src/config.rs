@@ -51,6 +51,12 @@ pub struct PpoConfig {
     pub hidden: Vec<usize>,
     /// Threads that step the environments (default: 2).
     pub threads: usize,
+    /// Keep an exponential moving average of the weights, `avg = d * avg + (1 - d) *
+    /// weights` after every update, and act with it: the policy of the checkpoints and of
+    /// the model (default: none, the weights as trained). Polyak averaging of the
+    /// iterates smooths the step-to-step noise of the updates that an annealed learning
+    /// rate removes only at the very end of a run (`REWARD.md`, session 11).
+    pub policy_average: Option<f64>,
 }
 
 impl Default for PpoConfig {
@@ -76,6 +82,7 @@ impl Default for PpoConfig {
             init_log_std: 0.0,
             hidden: vec![64, 64],
             threads: 2,
+            policy_average: None,
         }
     }
 }
@@ -144,6 +151,11 @@ impl PpoConfig {
         if self.threads == 0 {
             return bad("threads", "must be at least 1");
         }
+        if let Some(d) = self.policy_average
+            && !(d > 0.0 && d < 1.0)
+        {
+            return bad("policy_average", "must be in (0, 1) when set");
+        }
         Ok(())
     }
 }
@@ -176,5 +188,13 @@ mod tests {
             ..PpoConfig::default()
         };
         assert!(c.validate().unwrap_err().to_string().contains("clip_coef"));
+        for d in [0.0, 1.0, f64::NAN] {
+            let c = PpoConfig {
+                policy_average: Some(d),
+                ..PpoConfig::default()
+            };
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("policy_average"), "{e}");
+        }
     }
 }

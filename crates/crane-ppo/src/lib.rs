@@ -101,7 +101,7 @@ pub enum PpoError {
     },
     /// A checkpoint was written by another version of the format.
     #[error(
-        "checkpoint {}: format version {found}, this build reads version {expected}",
+        "checkpoint {}: format version {found}, this build reads versions 1 to {expected}",
         path.display()
     )]
     FormatVersion {
@@ -109,7 +109,7 @@ pub enum PpoError {
         path: PathBuf,
         /// The version in the file.
         found: i64,
-        /// The version this build reads.
+        /// The newest version this build reads.
         expected: u32,
     },
     /// A checkpoint's policy reads another observation layout.

@@ -169,6 +169,46 @@ impl ActorCritic {
         c.0
     }
 
+    /// This network moved towards `other`, a network of the same shape: every parameter
+    /// becomes `decay * self + (1 - decay) * other` (one step of an exponential moving
+    /// average of the weights, in f32 as the weights are, parameter by parameter in the
+    /// order [`ActorCritic::parameters`] lists them).
+    pub fn blend(self, other: &ActorCritic, decay: f64) -> ActorCritic {
+        struct Blend {
+            other: Vec<f32>,
+            at: usize,
+            decay: f32,
+        }
+        impl burn::module::ModuleMapper for Blend {
+            fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+                let (d, at) = (self.decay, self.at);
+                let mut taken = 0;
+                let other = &self.other;
+                let param = param.map(|t| {
+                    let (shape, device) = (t.shape(), t.device());
+                    let mut v = values(t);
+                    taken = v.len();
+                    for (x, y) in v.iter_mut().zip(&other[at..at + taken]) {
+                        *x = d * *x + (1.0 - d) * *y;
+                    }
+                    Tensor::from_data(TensorData::new(v, shape), &device)
+                });
+                self.at += taken;
+                param
+            }
+        }
+        let other = other.parameters();
+        let n = other.len();
+        let mut blend = Blend {
+            other,
+            at: 0,
+            decay: decay as f32,
+        };
+        let out = self.map(&mut blend);
+        assert_eq!(blend.at, n, "blend of networks of different shapes");
+        out
+    }
+
     /// Number of action components.
     pub fn act_dim(&self) -> usize {
         self.log_std.val().dims()[0]
@@ -215,6 +255,25 @@ mod tests {
                 assert!((dot - if i == j { 1.0 } else { 0.0 }).abs() < 1e-4);
             }
         }
+    }
+
+    #[test]
+    fn a_blend_is_the_weighted_mean_of_every_parameter() {
+        let device = Device::flex();
+        let a = ActorCritic::new(3, 2, &[8, 4], -0.5, 1, &device);
+        let b = ActorCritic::new(3, 2, &[8, 4], -1.0, 2, &device);
+        let (pa, pb) = (a.parameters(), b.parameters());
+        assert_ne!(pa, pb);
+        let c = a.clone().blend(&b, 0.75);
+        let pc = c.parameters();
+        assert_eq!(pc.len(), pa.len());
+        for ((x, y), z) in pa.iter().zip(&pb).zip(&pc) {
+            assert_eq!(z.to_bits(), (0.75 * x + 0.25 * y).to_bits());
+        }
+        // The blend acts as a network of the same shape.
+        let obs = Tensor::<2>::from_data(TensorData::new(vec![0.1f32, -0.2, 0.3], [1, 3]), &device);
+        assert_eq!(values(c.mean(obs)).len(), 2);
+        assert_eq!((c.obs_dim(), c.act_dim()), (3, 2));
     }
 
     #[test]

@@ -55,7 +55,8 @@ impl Policy {
         Policy::from_checkpoint(ckpt)
     }
 
-    /// The policy of an in-memory checkpoint.
+    /// The policy of an in-memory checkpoint: its averaged weights where it has them
+    /// (a run with [`PpoConfig::policy_average`]), else its weights.
     pub fn from_checkpoint(ckpt: Checkpoint) -> Result<Policy, PpoError> {
         let m = ckpt.meta;
         let device = Device::flex();
@@ -67,11 +68,12 @@ impl Policy {
             0,
             &device,
         )
-        .load_bytes(ckpt.weights)?;
+        .load_bytes(ckpt.averaged.unwrap_or(ckpt.weights))?;
         Ok(Policy::new(net, m.obs_norm, m.layout, m.config, m.env))
     }
 
-    /// A checkpoint holding only this policy (no optimiser state), e.g. for a final model.
+    /// A checkpoint holding only this policy (no optimiser state; the network it acts with
+    /// as the weights), e.g. for a final model.
     pub fn to_checkpoint(&self, progress: Progress) -> Result<Checkpoint, PpoError> {
         Ok(Checkpoint {
             meta: CheckpointMeta {
@@ -86,6 +88,7 @@ impl Policy {
             },
             weights: self.net.clone().to_bytes()?,
             optimizer: None,
+            averaged: None,
         })
     }
 

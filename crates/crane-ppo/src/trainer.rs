@@ -186,6 +186,8 @@ pub struct Trainer<E: PpoEnv> {
     slots: Vec<Slot<E>>,
     device: Device,
     model: ActorCritic,
+    /// The moving average of the weights (`cfg.policy_average`), after the first update.
+    averaged: Option<ActorCritic>,
     optim: ModuleOptimizer,
     obs_norm: RunningNorm,
     rew: Option<RewardScaler>,
@@ -230,7 +232,7 @@ impl<E: PpoEnv> Trainer<E> {
             .then(|| RewardScaler::new(cfg.n_envs, cfg.gamma, cfg.clip_obs));
         let progress = Progress::default();
         Ok(Self::assemble(
-            cfg, layout, env_info, envs, device, model, optim, obs_norm, rew, progress,
+            cfg, layout, env_info, envs, device, model, None, optim, obs_norm, rew, progress,
         ))
     }
 
@@ -242,6 +244,7 @@ impl<E: PpoEnv> Trainer<E> {
             meta,
             weights,
             optimizer,
+            averaged,
         } = ckpt;
         let cfg = meta.config.clone();
         cfg.validate()?;
@@ -256,6 +259,25 @@ impl<E: PpoEnv> Trainer<E> {
         let device = Device::flex().autodiff();
         let model = ActorCritic::new(obs_dim, act_dim, &cfg.hidden, cfg.init_log_std, 0, &device)
             .load_bytes(weights)?;
+        let averaged = match (cfg.policy_average, averaged) {
+            (Some(_), Some(bytes)) => {
+                let net = ActorCritic::new(
+                    obs_dim,
+                    act_dim,
+                    &cfg.hidden,
+                    cfg.init_log_std,
+                    0,
+                    &Device::flex(),
+                );
+                Some(net.load_bytes(bytes)?)
+            }
+            (Some(_), None) if meta.progress.iterations > 0 => {
+                return Err(PpoError::Checkpoint(
+                    "the run averages its weights (policy_average) but the checkpoint holds no averaged weights".into(),
+                ));
+            }
+            _ => None,
+        };
         let mut optim = AdamConfig::new().init();
         if let Some(bytes) = optimizer {
             optim = optim
@@ -274,6 +296,7 @@ impl<E: PpoEnv> Trainer<E> {
             envs,
             device,
             model,
+            averaged,
             optim,
             meta.obs_norm,
             rew,
@@ -289,6 +312,7 @@ impl<E: PpoEnv> Trainer<E> {
         envs: Vec<E>,
         device: Device,
         model: ActorCritic,
+        averaged: Option<ActorCritic>,
         optim: ModuleOptimizer,
         obs_norm: RunningNorm,
         rew: Option<RewardScaler>,
@@ -331,6 +355,7 @@ impl<E: PpoEnv> Trainer<E> {
             slots,
             device,
             model,
+            averaged,
             optim,
             obs_norm,
             rew,
@@ -393,6 +418,13 @@ impl<E: PpoEnv> Trainer<E> {
         let rollout_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let upd = self.update(lr)?;
+        if let Some(decay) = self.cfg.policy_average {
+            let now = self.model.valid();
+            self.averaged = Some(match self.averaged.take() {
+                Some(avg) => avg.blend(&now, decay),
+                None => now,
+            });
+        }
         let update_s = t1.elapsed().as_secs_f64();
         self.progress.steps_done += self.cfg.n_steps as u64;
         self.progress.iterations += 1;
@@ -738,10 +770,16 @@ impl<E: PpoEnv> Trainer<E> {
         &self.model
     }
 
-    /// The current policy for acting (a copy without autodiff, with the normaliser).
+    /// The moving average of the weights, when the run keeps one and has updated once.
+    pub fn averaged(&self) -> Option<&ActorCritic> {
+        self.averaged.as_ref()
+    }
+
+    /// The current policy for acting (a copy without autodiff, with the normaliser): the
+    /// averaged weights when the run keeps them, else the weights.
     pub fn policy(&self) -> Policy {
         Policy::new(
-            self.model.valid(),
+            self.averaged.clone().unwrap_or_else(|| self.model.valid()),
             self.obs_norm.clone(),
             self.layout.clone(),
             self.cfg.clone(),
@@ -770,6 +808,11 @@ impl<E: PpoEnv> Trainer<E> {
             },
             weights,
             optimizer: Some(optimizer),
+            averaged: self
+                .averaged
+                .clone()
+                .map(ActorCritic::to_bytes)
+                .transpose()?,
         })
     }
 }

@@ -214,6 +214,103 @@ fn save_and_load_give_bit_identical_actions() {
 }
 
 #[test]
+fn the_policy_acts_with_the_moving_average_of_the_weights() {
+    let cfg = PpoConfig {
+        n_steps: 512,
+        policy_average: Some(0.8),
+        ..toy_config(7, 1)
+    };
+    let mut t = toy_trainer(cfg);
+    assert!(t.averaged().is_none());
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+    // The step as the trainer takes it, in f32.
+    let (d, e) = (0.8f32, 1.0 - 0.8f32);
+    let mut want: Option<Vec<f32>> = None;
+    for _ in 0..3 {
+        t.iterate(6 * 512).unwrap();
+        let w = t.model().parameters();
+        want = Some(match want {
+            None => w,
+            Some(a) => a.iter().zip(&w).map(|(x, y)| d * x + e * y).collect(),
+        });
+        let got = t.averaged().unwrap().parameters();
+        assert_eq!(bits(&got), bits(want.as_ref().unwrap()));
+    }
+    assert_ne!(
+        bits(&t.averaged().unwrap().parameters()),
+        bits(&t.model().parameters())
+    );
+    // The policy is the averaged network, not the weights being trained.
+    let obs: Vec<f32> = (0..64)
+        .map(|i| ((i * 37) % 23) as f32 / 11.5 - 1.0)
+        .collect();
+    let mut live = t.policy();
+    let a = live.act(&obs).unwrap();
+    let mut without = t.checkpoint().unwrap();
+    without.averaged = None;
+    let mut weights = Policy::from_checkpoint(without).unwrap();
+    assert_ne!(bits(&a), bits(&weights.act(&obs).unwrap()));
+    // A checkpoint keeps both: version 2, the policy acts as the average, and a resumed
+    // run continues the average from where it was.
+    let dir = tmp("average");
+    let path = dir.join("m.ppo");
+    t.checkpoint().unwrap().save(&path).unwrap();
+    let ckpt = Checkpoint::load(&path).unwrap();
+    assert_eq!(ckpt.meta.format_version, 2);
+    assert!(ckpt.averaged.is_some() && ckpt.optimizer.is_some());
+    let b = Policy::load(&path, Some(&point_layout()))
+        .unwrap()
+        .act(&obs)
+        .unwrap();
+    assert_eq!(bits(&a), bits(&b));
+    let mut r = Trainer::resume(ckpt.clone(), vec![PointMass::default(); 8]).unwrap();
+    let before = r.averaged().unwrap().parameters();
+    assert_eq!(bits(&before), bits(&t.averaged().unwrap().parameters()));
+    assert_eq!(bits(&r.model().parameters()), bits(&t.model().parameters()));
+    r.iterate(7 * 512).unwrap();
+    let w = r.model().parameters();
+    let step: Vec<f32> = before.iter().zip(&w).map(|(x, y)| d * x + e * y).collect();
+    assert_eq!(bits(&r.averaged().unwrap().parameters()), bits(&step));
+    // A run that averages cannot resume from a checkpoint without the average.
+    let mut lost = ckpt;
+    lost.averaged = None;
+    let e = Trainer::resume(lost, vec![PointMass::default(); 8])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("policy_average"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_version_1_checkpoint_is_read_as_one_without_averaged_weights() {
+    let mut t = toy_trainer(toy_config(8, 1));
+    t.iterate(1024).unwrap();
+    let dir = tmp("version1");
+    let (v1, v2) = (dir.join("v1.ppo"), dir.join("v2.ppo"));
+    let mut ckpt = t.checkpoint().unwrap();
+    assert!(ckpt.averaged.is_none());
+    ckpt.save(&v2).unwrap();
+    ckpt.meta.format_version = 1;
+    ckpt.save(&v1).unwrap();
+    // Version 1 ends after the optimiser: 8 bytes fewer, the empty fourth section's length.
+    let (n1, n2) = (
+        std::fs::metadata(&v1).unwrap().len(),
+        std::fs::metadata(&v2).unwrap().len(),
+    );
+    assert_eq!(n2, n1 + 8);
+    let back = Checkpoint::load(&v1).unwrap();
+    assert_eq!(back, ckpt);
+    let obs = [0.3f32, -0.2, 0.1, 0.5];
+    let a = Policy::load(&v1, None).unwrap().act(&obs).unwrap();
+    let b = t.policy().act(&obs).unwrap();
+    assert_eq!(a, b);
+    let r = Trainer::resume(back, vec![PointMass::default(); 8]).unwrap();
+    assert!(r.averaged().is_none());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_checkpoint_of_another_layout_or_version_is_refused() {
     let t = toy_trainer(toy_config(6, 1));
     let dir = tmp("refuse");
