@@ -60,15 +60,8 @@ impl Policy {
     pub fn from_checkpoint(ckpt: Checkpoint) -> Result<Policy, PpoError> {
         let m = ckpt.meta;
         let device = Device::flex();
-        let net = ActorCritic::new(
-            m.layout.len,
-            m.act_dim,
-            &m.config.hidden,
-            m.config.init_log_std,
-            0,
-            &device,
-        )
-        .load_bytes(ckpt.averaged.unwrap_or(ckpt.weights))?;
+        let weights = ckpt.averaged.unwrap_or(ckpt.weights);
+        let net = ActorCritic::from_bytes(m.layout.len, m.act_dim, &m.config, weights, &device)?;
         Ok(Policy::new(net, m.obs_norm, m.layout, m.config, m.env))
     }
 

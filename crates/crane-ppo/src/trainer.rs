@@ -257,20 +257,15 @@ impl<E: PpoEnv> Trainer<E> {
             )));
         }
         let device = Device::flex().autodiff();
-        let model = ActorCritic::new(obs_dim, act_dim, &cfg.hidden, cfg.init_log_std, 0, &device)
-            .load_bytes(weights)?;
+        let model = ActorCritic::from_bytes(obs_dim, act_dim, &cfg, weights, &device)?;
         let averaged = match (cfg.policy_average, averaged) {
-            (Some(_), Some(bytes)) => {
-                let net = ActorCritic::new(
-                    obs_dim,
-                    act_dim,
-                    &cfg.hidden,
-                    cfg.init_log_std,
-                    0,
-                    &Device::flex(),
-                );
-                Some(net.load_bytes(bytes)?)
-            }
+            (Some(_), Some(bytes)) => Some(ActorCritic::from_bytes(
+                obs_dim,
+                act_dim,
+                &cfg,
+                bytes,
+                &Device::flex(),
+            )?),
             (Some(_), None) if meta.progress.iterations > 0 => {
                 return Err(PpoError::Checkpoint(
                     "the run averages its weights (policy_average) but the checkpoint holds no averaged weights".into(),
@@ -927,6 +922,19 @@ impl ActorCritic {
             .into_bytes()
             .map_err(|e| PpoError::Checkpoint(format!("weights: {e}")))?;
         Ok(bytes.to_vec())
+    }
+
+    /// A network of `cfg`'s shape for `obs_dim` inputs and `act_dim` actions on `device`,
+    /// with the weights read from burnpack `bytes`.
+    pub fn from_bytes(
+        obs_dim: usize,
+        act_dim: usize,
+        cfg: &PpoConfig,
+        bytes: Vec<u8>,
+        device: &Device,
+    ) -> Result<ActorCritic, PpoError> {
+        ActorCritic::new(obs_dim, act_dim, &cfg.hidden, cfg.init_log_std, 0, device)
+            .load_bytes(bytes)
     }
 
     /// This network with the weights read from burnpack `bytes` (shapes must match).
