@@ -164,6 +164,12 @@ pub struct Args {
     /// Evaluation and checkpoint selection draw their targets as the scenes do.
     #[arg(long, value_name = "STAGE:DRAWS")]
     pub curriculum_near_targets: Option<String>,
+    /// With `--reach-curriculum`: the reach tolerance of the final stage, after the listed
+    /// ones (m, at most the scenes' own `reach_tol_m`): training asks for a margin below
+    /// the tolerance that checkpoint selection and evaluation keep. Default: the scenes'
+    /// own.
+    #[arg(long, value_name = "M")]
+    pub curriculum_final_tol: Option<f64>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -364,6 +370,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 "curriculum_near_targets",
                 "starts at",
             ),
+            (
+                args.curriculum_final_tol.is_some(),
+                "curriculum_final_tol",
+                "ends with",
+            ),
         ];
         if let Some((_, field, verb)) = staged.into_iter().find(|(given, _, _)| *given) {
             return Err(PpoError::Config {
@@ -396,6 +407,7 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             stage_reward,
             obstacle_shift_m: args.curriculum_obstacle_shift,
             near_targets,
+            final_reach_tol_m: args.curriculum_final_tol,
         };
         Some(c)
     } else {

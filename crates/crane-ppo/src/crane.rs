@@ -526,6 +526,13 @@ pub struct Curriculum {
     /// (crates/crane-ppo/REWARD.md, session 10); scenes without obstacles draw as before.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub near_targets: Option<NearTargets>,
+    /// The reach tolerance of the final stage, after `reach_tol_m` (m; default: none, the
+    /// scenario's own). At most the scenario's: a margin below it, so that the policy
+    /// learns to come nearer than the evaluation asks; checkpoint selection and evaluation
+    /// keep the scenario's tolerance. The policies that failed end their descent 0.3-0.4
+    /// m from the target (crates/crane-ppo/REWARD.md, session 12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_reach_tol_m: Option<f64>,
 }
 
 /// More training episodes at the targets nearest to an obstacle: from stage `from_stage`
@@ -665,6 +672,7 @@ impl Curriculum {
             stage_reward: Vec::new(),
             obstacle_shift_m: None,
             near_targets: None,
+            final_reach_tol_m: None,
         }
     }
 
@@ -676,12 +684,23 @@ impl Curriculum {
                 problem: why,
             })
         };
-        let final_tol = scenario.limits.reach_tol_m;
+        let own = scenario.limits.reach_tol_m;
+        if let Some(f) = self.final_reach_tol_m
+            && !(f.is_finite() && f > 0.0 && f <= own)
+        {
+            return Err(PpoError::Config {
+                field: "curriculum.final_reach_tol_m".into(),
+                problem: format!(
+                    "must be above 0 and at most the scenario's reach_tol_m {own} (got {f})"
+                ),
+            });
+        }
+        let final_tol = self.final_reach_tol_m.unwrap_or(own);
         let mut prev = f64::INFINITY;
         for &t in &self.reach_tol_m {
             if !(t.is_finite() && t > final_tol && t < prev) {
                 return bad(format!(
-                    "stages must decrease and stay above the scenario's reach_tol_m {final_tol} (got {:?})",
+                    "stages must decrease and stay above the final stage's reach tolerance {final_tol} (got {:?})",
                     self.reach_tol_m
                 ));
             }
@@ -806,11 +825,13 @@ impl Curriculum {
         self.obstacle_shift_m.unwrap_or(0.0)
     }
 
-    /// The reach tolerance of stage `stage` (the scenario's own after the last).
+    /// The reach tolerance of stage `stage` (after the last, `final_reach_tol_m` or the
+    /// scenario's own).
     pub fn tol(&self, stage: usize, scenario: &Scenario) -> f64 {
         self.reach_tol_m
             .get(stage)
             .copied()
+            .or(self.final_reach_tol_m)
             .unwrap_or(scenario.limits.reach_tol_m)
     }
 }

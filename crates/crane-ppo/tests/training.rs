@@ -790,6 +790,14 @@ fn the_command_line_writes_its_outputs_and_resumes() {
             &["--reach-curriculum", "2", "--curriculum-near-targets", "2"][..],
             "near_targets",
         ),
+        (
+            &["--curriculum-final-tol", "0.25"][..],
+            "--reach-curriculum",
+        ),
+        (
+            &["--reach-curriculum", "2", "--curriculum-final-tol", "0.5"][..],
+            "final_reach_tol_m",
+        ),
     ] {
         let mut a = first.clone();
         a.extend(extra.iter().map(|s| s.to_string()));
@@ -856,6 +864,85 @@ fn the_command_line_writes_its_outputs_and_resumes() {
     let e = run(&Args::try_parse_from(&wrong).unwrap(), None).unwrap_err();
     assert!(matches!(e, PpoError::LayoutMismatch { .. }), "{e}");
     assert!(Args::try_parse_from(["train-ppo", "--scenario", "x", "--layout", "bogus"]).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A final stage below the scenes' tolerance: checked against the scene and the stages,
+/// it is the tolerance after the last listed stage, and a run that reaches that stage
+/// trains at it and records it.
+#[test]
+fn the_final_stage_can_ask_for_a_margin_below_the_scenes_tolerance() {
+    use clap::Parser;
+    use crane_ppo::Curriculum;
+    use crane_ppo::cli::{Args, run};
+    let s = Scenario::by_name("unloading_free").unwrap();
+    assert_eq!(s.limits.reach_tol_m, 0.3);
+    let mut c = Curriculum {
+        final_reach_tol_m: Some(0.25),
+        ..Curriculum::over(vec![2.0, 1.0])
+    };
+    c.validate(&s).unwrap();
+    assert_eq!(c.tol(1, &s), 1.0);
+    assert_eq!(c.tol(2, &s), 0.25);
+    assert_eq!(c.tol(9, &s), 0.25);
+    // A stage between the final tolerance and the scene's is allowed with it, not without.
+    c.reach_tol_m = vec![2.0, 0.28];
+    c.validate(&s).unwrap();
+    let e = Curriculum::over(vec![2.0, 0.28])
+        .validate(&s)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("decrease"), "{e}");
+    c.reach_tol_m = vec![2.0, 0.25];
+    let e = c.validate(&s).unwrap_err().to_string();
+    assert!(e.contains("decrease"), "{e}");
+    for bad in [0.0, -0.1, 0.31, f64::NAN, f64::INFINITY] {
+        c.final_reach_tol_m = Some(bad);
+        let e = c.validate(&s).unwrap_err().to_string();
+        assert!(e.contains("final_reach_tol_m"), "{bad}: {e}");
+    }
+
+    let dir = tmp("final-tol");
+    let out = dir.join("run");
+    let argv = [
+        "train-ppo",
+        "--scenario",
+        "unloading_free",
+        "--n-envs",
+        "2",
+        "--n-steps",
+        "64",
+        "--minibatch-size",
+        "32",
+        "--n-epochs",
+        "1",
+        "--steps",
+        "128",
+        "--validation-episodes",
+        "0",
+        "--reach-curriculum",
+        "2",
+        "--curriculum-max-stage-steps",
+        "64",
+        "--curriculum-final-tol",
+        "0.25",
+        "--quiet",
+        "--out",
+    ];
+    let mut a: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
+    a.push(out.display().to_string());
+    run(&Args::try_parse_from(&a).unwrap(), None).unwrap();
+    let run_toml: toml::Table = std::fs::read_to_string(out.join("run.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let stages = run_toml["curriculum_stages"].as_array().unwrap();
+    assert_eq!(stages.len(), 1, "{stages:?}");
+    assert_eq!(stages[0]["stage"].as_integer(), Some(1));
+    assert_eq!(stages[0]["reach_tol_m"].as_float(), Some(0.25));
+    let m = Checkpoint::load(&out.join("model.ppo")).unwrap();
+    let rec = m.meta.env["curriculum"]["final_reach_tol_m"].as_float();
+    assert_eq!(rec, Some(0.25));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
