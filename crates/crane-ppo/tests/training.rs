@@ -2,7 +2,7 @@
 //! checkpoints round-trip bit for bit and refuse the wrong layout or version, and a seed
 //! fixes the learning curve.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crane_core::{Action, Controller, Outcome, Scenario, Task};
@@ -679,18 +679,13 @@ fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
     }
 }
 
-/// `train-ppo`'s code path end to end on a tiny run: the output files, the refusal to
-/// overwrite a model, and a resume that continues the step count and the curve.
-#[test]
-fn the_command_line_writes_its_outputs_and_resumes() {
-    use clap::Parser;
-    use crane_ppo::cli::{Args, run};
-    let dir = tmp("cli");
-    let out = dir.join("run");
+/// `train-ppo`'s arguments for a tiny run on `scenario` (two environments, 64-step
+/// rollouts, one epoch), then `extra`, quiet, writing to `out`.
+fn tiny_run(scenario: &str, extra: &[&str], out: &Path) -> Vec<String> {
     let base = [
         "train-ppo",
         "--scenario",
-        "loading_free",
+        scenario,
         "--n-envs",
         "2",
         "--n-steps",
@@ -699,15 +694,25 @@ fn the_command_line_writes_its_outputs_and_resumes() {
         "32",
         "--n-epochs",
         "1",
-        "--checkpoint-every",
-        "128",
-        "--validation-episodes",
-        "3",
-        "--quiet",
-        "--out",
     ];
-    let mut argv: Vec<String> = base.iter().map(|s| s.to_string()).collect();
-    argv.push(out.display().to_string());
+    let mut argv: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
+    argv.extend(["--quiet".into(), "--out".into(), out.display().to_string()]);
+    argv
+}
+
+/// `train-ppo`'s code path end to end on a tiny run: the output files, the refusal to
+/// overwrite a model, and a resume that continues the step count and the curve.
+#[test]
+fn the_command_line_writes_its_outputs_and_resumes() {
+    use clap::Parser;
+    use crane_ppo::cli::{Args, run};
+    let dir = tmp("cli");
+    let out = dir.join("run");
+    let argv = tiny_run(
+        "loading_free",
+        &["--checkpoint-every", "128", "--validation-episodes", "3"],
+        &out,
+    );
     let mut first = argv.clone();
     first.extend(["--steps".into(), "128".into()]);
     // A reward term given on the command line that is not TERM=VALUE, or has the wrong
@@ -904,33 +909,22 @@ fn the_final_stage_can_ask_for_a_margin_below_the_scenes_tolerance() {
 
     let dir = tmp("final-tol");
     let out = dir.join("run");
-    let argv = [
-        "train-ppo",
-        "--scenario",
+    let a = tiny_run(
         "unloading_free",
-        "--n-envs",
-        "2",
-        "--n-steps",
-        "64",
-        "--minibatch-size",
-        "32",
-        "--n-epochs",
-        "1",
-        "--steps",
-        "128",
-        "--validation-episodes",
-        "0",
-        "--reach-curriculum",
-        "2",
-        "--curriculum-max-stage-steps",
-        "64",
-        "--curriculum-final-tol",
-        "0.25",
-        "--quiet",
-        "--out",
-    ];
-    let mut a: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
-    a.push(out.display().to_string());
+        &[
+            "--steps",
+            "128",
+            "--validation-episodes",
+            "0",
+            "--reach-curriculum",
+            "2",
+            "--curriculum-max-stage-steps",
+            "64",
+            "--curriculum-final-tol",
+            "0.25",
+        ],
+        &out,
+    );
     run(&Args::try_parse_from(&a).unwrap(), None).unwrap();
     let run_toml: toml::Table = std::fs::read_to_string(out.join("run.toml"))
         .unwrap()
