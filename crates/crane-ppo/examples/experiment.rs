@@ -55,7 +55,8 @@ struct Exp {
     /// Only evaluate the model already in --out.
     #[arg(long)]
     eval_only: bool,
-    /// Print each validation episode (outcome, payload at the end, highest payload z).
+    /// Print each validation episode (outcome, payload at the end, highest payload z, and
+    /// the payload's nearest approach to the target).
     #[arg(long)]
     verbose_eval: bool,
     /// With `--verbose-eval`: also print every K-th trace sample (time, tip, payload,
@@ -208,8 +209,13 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
             && let Some(last) = r.trace.last()
         {
             let top = r.trace.iter().map(|t| t.payload.z).fold(f64::MIN, f64::max);
+            let (near_t, near) = r
+                .trace
+                .iter()
+                .map(|t| (t.time_s, t.payload.distance(target)))
+                .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
             println!(
-                "episode {i}: {} after {} steps; target {:.2?}; payload at {:.2?}, highest z {top:.2}",
+                "episode {i}: {} after {} steps; target {:.2?}; payload at {:.2?}, highest z {top:.2}, nearest {near:.2} m at {near_t:.1} s",
                 r.outcome, r.steps, target, last.payload
             );
             if let Some(k) = exp.trace_every {
