@@ -529,8 +529,9 @@ pub struct Curriculum {
     /// The reach tolerance of the final stage, after `reach_tol_m` (m; default: none, the
     /// scenario's own). At most the scenario's: a margin below it, so that the policy
     /// learns to come nearer than the evaluation asks; checkpoint selection and evaluation
-    /// keep the scenario's tolerance. The policies that failed end their descent 0.3-0.4
-    /// m from the target (crates/crane-ppo/REWARD.md, session 12).
+    /// keep the scenario's tolerance. Most obstacle-free misses of model #1's unloading
+    /// policy come within 0.31-0.37 m of the target; a final stage at 0.25 m learned less,
+    /// not more precisely (crates/crane-ppo/REWARD.md, session 12).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub final_reach_tol_m: Option<f64>,
 }
