@@ -20,7 +20,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use crate::checkpoint::{Checkpoint, write_atomic};
 use crate::config::PpoConfig;
 use crate::crane::{
-    CraneEnv, Curriculum, NearTargets, ObsLayout, PpoScenarioConfig, StageReward, mix_info, mix_len,
+    CraneEnv, Curriculum, NearTargets, ObsLayout, PpoScenarioConfig, SceneWeights, StageReward,
+    mix_info, mix_len,
 };
 use crate::curve::{CurveRow, LearningCurve};
 use crate::select::{VALIDATION_SEED, checkpoints_in, select};
@@ -170,6 +171,11 @@ pub struct Args {
     /// own.
     #[arg(long, value_name = "M")]
     pub curriculum_final_tol: Option<f64>,
+    /// With `--reach-curriculum`: from stage STAGE on (0-based), each training episode
+    /// picks scene i of `--scenario` with probability Wi / (W1 + W2 + ...), one weight per
+    /// scene; before it, uniformly. Checkpoint selection and evaluation are unchanged.
+    #[arg(long, value_name = "STAGE:W1,W2,...")]
+    pub curriculum_scene_weights: Option<String>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -236,7 +242,9 @@ fn apply_stage(
     let terms = c.reward_terms(stage);
     let shift = c.obstacle_shift();
     let draws = c.target_draws(stage);
+    let weights = c.scene_weights(stage);
     trainer.envs_mut().for_each(|e| {
+        e.set_scene_weights(weights);
         e.set_obstacle_shift(shift);
         e.set_target_draws(draws);
         e.set_reach_tol(tol);
@@ -375,6 +383,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 "curriculum_final_tol",
                 "ends with",
             ),
+            (
+                args.curriculum_scene_weights.is_some(),
+                "curriculum_scene_weights",
+                "starts at",
+            ),
         ];
         if let Some((_, field, verb)) = staged.into_iter().find(|(given, _, _)| *given) {
             return Err(PpoError::Config {
@@ -408,15 +421,18 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
             obstacle_shift_m: args.curriculum_obstacle_shift,
             near_targets,
             final_reach_tol_m: args.curriculum_final_tol,
+            scene_weights: args
+                .curriculum_scene_weights
+                .as_deref()
+                .map(str::parse::<SceneWeights>)
+                .transpose()?,
         };
         Some(c)
     } else {
         scn_cfg.curriculum.clone()
     };
     if let Some(c) = &curriculum {
-        for s in &mix {
-            c.validate(s)?;
-        }
+        c.validate_mix(&mix)?;
     }
     let (mut trainer, mut curve) = match &args.resume {
         Some(path) => {
@@ -546,6 +562,12 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                             c.near_targets
                                 .filter(|n| n.from_stage == stage as u32)
                                 .map(|n| format!(", nearest of {} targets", n.draws)),
+                        )
+                        .chain(
+                            c.scene_weights
+                                .as_ref()
+                                .filter(|w| w.from_stage == stage as u32)
+                                .map(|w| format!(", scene weights {:?}", w.weights)),
                         )
                         .collect::<String>(),
                     it.steps_done,

@@ -131,6 +131,8 @@ pub struct CraneEnv {
     /// Targets drawn per episode, of which the one nearest to an obstacle is used (1: the
     /// seed's own target).
     target_draws: u32,
+    /// Episode shares of the scenes (none: uniform).
+    scene_weights: Option<Vec<f64>>,
     layout: ObsLayout,
     len: usize,
     last_outcome: Option<Outcome>,
@@ -158,6 +160,7 @@ impl CraneEnv {
             obstacle_shift: 0.0,
             built_shift: vec![DVec3::ZERO; envs.len()],
             target_draws: 1,
+            scene_weights: None,
             envs,
             base: scenarios.to_vec(),
             current: 0,
@@ -255,6 +258,14 @@ impl CraneEnv {
     /// target. Scenes without obstacles draw as with 1.
     pub fn set_target_draws(&mut self, draws: u32) {
         self.target_draws = draws.max(1);
+    }
+
+    /// From the next episode on, each episode's seed picks scene `i` of the mix with
+    /// probability `weights[i] / sum(weights)` (a curriculum's episode shares, see
+    /// [`SceneWeights`]); `None` is uniform. One weight per scene, finite, at least 0,
+    /// not all 0 (checked by [`Curriculum::validate_mix`]).
+    pub fn set_scene_weights(&mut self, weights: Option<&[f64]>) {
+        self.scene_weights = weights.map(<[f64]>::to_vec);
     }
 
     /// The obstacle offset of the current episode (m).
@@ -383,11 +394,31 @@ pub const SHIFT_CLEARANCE_M: f64 = 0.3;
 /// Which of `n` scenarios an episode seed picks (SplitMix64 finaliser, so that the choice
 /// is unrelated to the target drawn from the same seed).
 fn pick(seed: u64, n: usize) -> usize {
+    (scene_hash(seed) % n as u64) as usize
+}
+
+/// The scene of an episode under episode shares `weights`: `i` with probability
+/// `weights[i] / sum(weights)`, from the seed's hash.
+fn pick_weighted(seed: u64, weights: &[f64]) -> usize {
+    let total: f64 = weights.iter().sum();
+    // 53 bits of the hash as a uniform draw in [0, 1).
+    let u = (scene_hash(seed) >> 11) as f64 / (1u64 << 53) as f64 * total;
+    let mut acc = 0.0;
+    for (i, w) in weights.iter().enumerate() {
+        acc += w;
+        if u < acc {
+            return i;
+        }
+    }
+    weights.iter().rposition(|&w| w > 0.0).unwrap_or(0)
+}
+
+/// SplitMix64's finaliser of `seed`: the draw that picks an episode's scene.
+fn scene_hash(seed: u64) -> u64 {
     let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z % n as u64) as usize
+    z ^ (z >> 31)
 }
 
 impl PpoEnv for CraneEnv {
@@ -400,10 +431,10 @@ impl PpoEnv for CraneEnv {
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        self.current = if self.envs.len() > 1 {
-            pick(seed, self.envs.len())
-        } else {
-            0
+        self.current = match &self.scene_weights {
+            _ if self.envs.len() == 1 => 0,
+            Some(w) => pick_weighted(seed, w),
+            None => pick(seed, self.envs.len()),
         };
         let i = self.current;
         let tol = self.tol.unwrap_or(self.base[i].limits.reach_tol_m);
@@ -534,6 +565,44 @@ pub struct Curriculum {
     /// not more precisely (crates/crane-ppo/REWARD.md, session 12).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub final_reach_tol_m: Option<f64>,
+    /// From a stage on, the episode shares of the scenes of the training mix (default:
+    /// none, uniform throughout). A mix with more episodes on one scene throughout learned
+    /// the others less (crates/crane-ppo/REWARD.md, sessions 9 and 12).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_weights: Option<SceneWeights>,
+}
+
+/// Episode shares of the scenes of a training mix: from stage `from_stage` (0-based) to the
+/// end of the run, each episode's seed picks scene `i` with probability `weights[i] /
+/// sum(weights)`; before it, uniformly. Read as `STAGE:W1,W2,...`, one weight per scene in
+/// the order of `--scenario`, e.g. `6:1,1,2`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneWeights {
+    /// The first stage with these shares.
+    pub from_stage: u32,
+    /// One weight per scene (finite, at least 0, not all 0).
+    pub weights: Vec<f64>,
+}
+
+impl FromStr for SceneWeights {
+    type Err = PpoError;
+
+    fn from_str(s: &str) -> Result<SceneWeights, PpoError> {
+        let bad = || PpoError::Config {
+            field: "curriculum.scene_weights".into(),
+            problem: format!("`{s}` is not STAGE:W1,W2,... (e.g. 6:1,1,2)"),
+        };
+        let (from_stage, rest) = split_stage(s, &bad)?;
+        let weights = rest
+            .split(',')
+            .map(|w| w.trim().parse::<f64>().map_err(|_| bad()))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(SceneWeights {
+            from_stage,
+            weights,
+        })
+    }
 }
 
 /// More training episodes at the targets nearest to an obstacle: from stage `from_stage`
@@ -674,7 +743,29 @@ impl Curriculum {
             obstacle_shift_m: None,
             near_targets: None,
             final_reach_tol_m: None,
+            scene_weights: None,
         }
+    }
+
+    /// [`Self::validate`] for every scene of a training mix, and the episode shares
+    /// against the number of scenes.
+    pub fn validate_mix(&self, scenes: &[Arc<Scenario>]) -> Result<(), PpoError> {
+        for s in scenes {
+            self.validate(s)?;
+        }
+        if let Some(w) = &self.scene_weights
+            && w.weights.len() != scenes.len()
+        {
+            return Err(PpoError::Config {
+                field: "curriculum.scene_weights".into(),
+                problem: format!(
+                    "{} weights for {} scenes: give one per scene of the mix",
+                    w.weights.len(),
+                    scenes.len()
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Checks that the stages are finite, decreasing and above the scenario's tolerance.
@@ -735,6 +826,20 @@ impl Curriculum {
                 field: "curriculum.obstacle_shift_m".into(),
                 problem: format!("must be a distance >= 0 (got {m})"),
             });
+        }
+        if let Some(w) = &self.scene_weights {
+            self.check_stage("curriculum.scene_weights", w.from_stage)?;
+            let ok = w.weights.iter().all(|x| x.is_finite() && *x >= 0.0)
+                && w.weights.iter().any(|x| *x > 0.0);
+            if !ok {
+                return Err(PpoError::Config {
+                    field: "curriculum.scene_weights".into(),
+                    problem: format!(
+                        "weights must be finite, at least 0 and not all 0 (got {:?})",
+                        w.weights
+                    ),
+                });
+            }
         }
         if let Some(n) = self.near_targets {
             self.check_stage("curriculum.near_targets", n.from_stage)?;
@@ -819,6 +924,14 @@ impl Curriculum {
         self.near_targets
             .filter(|n| stage >= n.from_stage as usize)
             .map_or(1, |n| n.draws)
+    }
+
+    /// The episode shares of the scenes at stage `stage` (none: uniform).
+    pub fn scene_weights(&self, stage: usize) -> Option<&[f64]> {
+        self.scene_weights
+            .as_ref()
+            .filter(|w| stage >= w.from_stage as usize)
+            .map(|w| w.weights.as_slice())
     }
 
     /// The largest obstacle offset of an episode (m; 0 without one).

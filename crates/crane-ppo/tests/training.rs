@@ -972,6 +972,113 @@ fn a_scenario_mix_draws_each_episode_from_its_seed() {
     assert!(e.to_string().contains("same lidar"), "{e}");
 }
 
+/// Episode shares of a mix: with weights each seed picks its scene in proportion to them
+/// (a zero weight never), the same scene for the same seed; without them uniformly as
+/// before; the shares are read, checked and fitted to the mix before training.
+#[test]
+fn scene_weights_set_the_episode_shares_of_a_mix() {
+    use clap::Parser;
+    use crane_ppo::cli::{Args, run};
+    use crane_ppo::{Curriculum, SceneWeights};
+    let names = ["unloading_lidar", "unloading_tripods", "unloading_free"];
+    let mix: Vec<Arc<Scenario>> = names
+        .iter()
+        .map(|n| Arc::new(Scenario::by_name(n).unwrap()))
+        .collect();
+    let shares = |weights: Option<&[f64]>| {
+        let mut env = CraneEnv::mix(&mix, ObsLayout::Paper).unwrap();
+        env.set_scene_weights(weights);
+        let mut obs = vec![0.0; 10];
+        let mut count = [0usize; 3];
+        let mut picks = Vec::new();
+        for seed in 0..600u64 {
+            env.reset(seed, &mut obs);
+            let i = names
+                .iter()
+                .position(|n| *n == env.scenario().name)
+                .unwrap();
+            count[i] += 1;
+            picks.push(i);
+        }
+        (count, picks)
+    };
+    let (uniform, picks) = shares(None);
+    assert!(
+        uniform.iter().all(|&c| (150..=250).contains(&c)),
+        "{uniform:?}"
+    );
+    let (weighted, wpicks) = shares(Some(&[1.0, 1.0, 2.0]));
+    assert!((100..=200).contains(&weighted[0]), "{weighted:?}");
+    assert!((100..=200).contains(&weighted[1]), "{weighted:?}");
+    assert!((255..=345).contains(&weighted[2]), "{weighted:?}");
+    assert_ne!(picks, wpicks);
+    assert_eq!(
+        shares(Some(&[1.0, 1.0, 2.0])).1,
+        wpicks,
+        "a function of the seed"
+    );
+    let (only, _) = shares(Some(&[0.0, 3.0, 0.0]));
+    assert_eq!(only, [0, 600, 0]);
+
+    let w: SceneWeights = "6:1, 1,2".parse().unwrap();
+    assert_eq!(w.from_stage, 6);
+    assert_eq!(w.weights, [1.0, 1.0, 2.0]);
+    for bad in ["1,1,2", "6:1,x,2", "x:1"] {
+        let e = bad.parse::<SceneWeights>().unwrap_err().to_string();
+        assert!(e.contains("scene_weights"), "{bad}: {e}");
+    }
+    let mut c = Curriculum {
+        scene_weights: Some(SceneWeights {
+            from_stage: 1,
+            weights: vec![1.0, 1.0, 2.0],
+        }),
+        ..Curriculum::over(vec![2.0])
+    };
+    c.validate_mix(&mix).unwrap();
+    assert_eq!(c.scene_weights(0), None);
+    assert_eq!(c.scene_weights(1), Some(&[1.0, 1.0, 2.0][..]));
+    let e = c.validate_mix(&mix[..2]).unwrap_err().to_string();
+    assert!(e.contains("3 weights for 2 scenes"), "{e}");
+    for bad in [vec![1.0, -1.0, 2.0], vec![0.0; 3], vec![1.0, f64::NAN, 1.0]] {
+        c.scene_weights.as_mut().unwrap().weights = bad.clone();
+        let e = c.validate_mix(&mix).unwrap_err().to_string();
+        assert!(e.contains("scene_weights"), "{bad:?}: {e}");
+    }
+    c.scene_weights = Some(SceneWeights {
+        from_stage: 2,
+        weights: vec![1.0; 3],
+    });
+    let e = c.validate_mix(&mix).unwrap_err().to_string();
+    assert!(e.contains("stage 2 does not exist"), "{e}");
+
+    // On the command line: without stages, or not one weight per scene, refused.
+    let dir = tmp("scene-weights");
+    let out = dir.join("run");
+    for (extra, want) in [
+        (
+            &["--curriculum-scene-weights", "0:1,2"][..],
+            "--reach-curriculum",
+        ),
+        (
+            &[
+                "--reach-curriculum",
+                "2",
+                "--curriculum-scene-weights",
+                "1:1,2,3",
+            ][..],
+            "3 weights for 2 scenes",
+        ),
+    ] {
+        let mut e = vec!["--steps", "64"];
+        e.extend(extra);
+        let a = tiny_run("unloading_free,unloading_lidar", &e, &out);
+        let err = run(&Args::try_parse_from(&a).unwrap(), None).unwrap_err();
+        assert!(err.to_string().contains(want), "{extra:?}: {err}");
+        assert!(!out.join("model.ppo").exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A checkpoint records the task kind it was trained for, `mixed` for a mix of both.
 #[test]
 fn the_environment_description_records_the_task() {
