@@ -110,8 +110,9 @@ impl FromStr for ObsLayout {
 /// scaled by the scenario's `max_tip_step_m`; rewards are the scenario's (paper, Table 2).
 ///
 /// An environment may hold a mix of scenarios (for example the loading and the unloading
-/// scene of one site): each episode's seed picks one of them, uniformly, and then its
-/// target, so a run stays a function of its seed.
+/// scene of one site): each episode's seed picks one of them, uniformly or in the shares
+/// of [`CraneEnv::set_scene_weights`], and then its target, so a run stays a function of
+/// its seed.
 pub struct CraneEnv {
     envs: Vec<Env>,
     base: Vec<Arc<Scenario>>,
