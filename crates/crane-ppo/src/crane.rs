@@ -769,7 +769,9 @@ impl Curriculum {
         Ok(())
     }
 
-    /// Checks that the stages are finite, decreasing and above the scenario's tolerance.
+    /// Checks that the stages are finite, decreasing and above the final stage's tolerance
+    /// (`final_reach_tol_m`, at most the scenario's, or the scenario's own), and the stage
+    /// options against the stages.
     pub fn validate(&self, scenario: &Scenario) -> Result<(), PpoError> {
         let bad = |why: String| {
             Err(PpoError::Config {

@@ -700,6 +700,16 @@ fn tiny_run(scenario: &str, extra: &[&str], out: &Path) -> Vec<String> {
     argv
 }
 
+/// `train-ppo` with `argv` fails before training with an error that names `want`, and
+/// writes no model to `out`.
+fn assert_refused(argv: &[String], want: &str, out: &Path) {
+    use clap::Parser;
+    let e = crane_ppo::cli::run(&crane_ppo::cli::Args::try_parse_from(argv).unwrap(), None)
+        .unwrap_err();
+    assert!(e.to_string().contains(want), "{argv:?}: {e}");
+    assert!(!out.join("model.ppo").exists());
+}
+
 /// `train-ppo`'s code path end to end on a tiny run: the output files, the refusal to
 /// overwrite a model, and a resume that continues the step count and the curve.
 #[test]
@@ -720,9 +730,7 @@ fn the_command_line_writes_its_outputs_and_resumes() {
     for bad in ["p5", "p3=0.5"] {
         let mut a = first.clone();
         a.extend(["--reward".into(), bad.into()]);
-        let e = run(&Args::try_parse_from(&a).unwrap(), None).unwrap_err();
-        assert!(e.to_string().contains("reward"), "{bad}: {e}");
-        assert!(!out.join("model.ppo").exists());
+        assert_refused(&a, "reward", &out);
     }
     // A swing-term stage or obstacle scales without the stages they apply to, or that do not
     // fit them, are refused.
@@ -806,9 +814,7 @@ fn the_command_line_writes_its_outputs_and_resumes() {
     ] {
         let mut a = first.clone();
         a.extend(extra.iter().map(|s| s.to_string()));
-        let e = run(&Args::try_parse_from(&a).unwrap(), None).unwrap_err();
-        assert!(e.to_string().contains(want), "{extra:?}: {e}");
-        assert!(!out.join("model.ppo").exists());
+        assert_refused(&a, want, &out);
     }
     first.extend(["--reward".into(), "p5=321,p4_on_side_pull=false".into()]);
     let args = Args::try_parse_from(&first).unwrap();
@@ -977,8 +983,6 @@ fn a_scenario_mix_draws_each_episode_from_its_seed() {
 /// before; the shares are read, checked and fitted to the mix before training.
 #[test]
 fn scene_weights_set_the_episode_shares_of_a_mix() {
-    use clap::Parser;
-    use crane_ppo::cli::{Args, run};
     use crane_ppo::{Curriculum, SceneWeights};
     let names = ["unloading_lidar", "unloading_tripods", "unloading_free"];
     let mix: Vec<Arc<Scenario>> = names
@@ -1072,9 +1076,7 @@ fn scene_weights_set_the_episode_shares_of_a_mix() {
         let mut e = vec!["--steps", "64"];
         e.extend(extra);
         let a = tiny_run("unloading_free,unloading_lidar", &e, &out);
-        let err = run(&Args::try_parse_from(&a).unwrap(), None).unwrap_err();
-        assert!(err.to_string().contains(want), "{extra:?}: {err}");
-        assert!(!out.join("model.ppo").exists());
+        assert_refused(&a, want, &out);
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
