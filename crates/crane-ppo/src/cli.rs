@@ -20,8 +20,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use crate::checkpoint::{Checkpoint, write_atomic};
 use crate::config::PpoConfig;
 use crate::crane::{
-    CraneEnv, Curriculum, NearTargets, ObsLayout, PpoScenarioConfig, SceneWeights, StageReward,
-    mix_info, mix_len,
+    CraneEnv, Curriculum, NearTargets, ObsLayout, PpoScenarioConfig, SceneWeights, StageLogStd,
+    StageReward, mix_info, mix_len,
 };
 use crate::curve::{CurveRow, LearningCurve};
 use crate::select::{VALIDATION_SEED, checkpoints_in, select};
@@ -176,6 +176,13 @@ pub struct Args {
     /// scene; before it, uniformly. Checkpoint selection and evaluation are unchanged.
     #[arg(long, value_name = "STAGE:W1,W2,...")]
     pub curriculum_scene_weights: Option<String>,
+    /// With `--reach-curriculum`: from stage STAGE on (0-based), the policy's log std (the
+    /// exploration noise of the [-1, 1] action) is held at most MAX before every rollout,
+    /// until a later stage's cap; MX/MY/MZ caps the tip increment's x, y and z apart (`inf`:
+    /// as learned). Comma-separated or repeated, e.g. `4:-1.8,6:-2.3` or `4:-1.8/-1.8/inf`.
+    /// The deterministic policy that is evaluated does not use the std.
+    #[arg(long, value_delimiter = ',', value_name = "STAGE:MAX[/MY/MZ]")]
+    pub curriculum_log_std: Vec<String>,
     /// Train without the scenario's curriculum.
     #[arg(long)]
     pub no_curriculum: bool,
@@ -228,8 +235,9 @@ fn expect_same_reward(env: &toml::Table, scenario: &Scenario, path: &Path) -> Re
 }
 
 /// Sets curriculum stage `stage` (its reach tolerance, whether the swing term counts, its
-/// reward terms and the obstacle heights) on every environment, from their next episodes on; returns the
-/// stage's tolerance.
+/// reward terms and the obstacle heights) on every environment, from their next episodes
+/// on, and its cap on the policy's log std from the next rollout on; returns the stage's
+/// tolerance.
 fn apply_stage(
     trainer: &mut Trainer<CraneEnv>,
     c: &Curriculum,
@@ -243,6 +251,7 @@ fn apply_stage(
     let shift = c.obstacle_shift();
     let draws = c.target_draws(stage);
     let weights = c.scene_weights(stage);
+    trainer.set_log_std_cap(c.log_std_cap(stage));
     trainer.envs_mut().for_each(|e| {
         e.set_scene_weights(weights);
         e.set_obstacle_shift(shift);
@@ -388,6 +397,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 "curriculum_scene_weights",
                 "starts at",
             ),
+            (
+                !args.curriculum_log_std.is_empty(),
+                "curriculum_log_std",
+                "starts at",
+            ),
         ];
         if let Some((_, field, verb)) = staged.into_iter().find(|(given, _, _)| *given) {
             return Err(PpoError::Config {
@@ -426,6 +440,11 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                 .as_deref()
                 .map(str::parse::<SceneWeights>)
                 .transpose()?,
+            log_std_cap: args
+                .curriculum_log_std
+                .iter()
+                .map(|s| s.parse::<StageLogStd>())
+                .collect::<Result<Vec<_>, _>>()?,
         };
         Some(c)
     } else {
@@ -569,6 +588,12 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                                 .filter(|w| w.from_stage == stage as u32)
                                 .map(|w| format!(", scene weights {:?}", w.weights)),
                         )
+                        .chain(
+                            c.log_std_cap
+                                .iter()
+                                .rfind(|l| l.from_stage == stage as u32)
+                                .map(|l| format!(", log std at most {:?}", l.max)),
+                        )
                         .collect::<String>(),
                     it.steps_done,
                     if succeeded {
@@ -593,6 +618,10 @@ pub fn run(args: &Args, scenarios: Option<Vec<Scenario>>) -> Result<RunSummary, 
                         "target_draws".into(),
                         i64::from(c.target_draws(stage)).into(),
                     );
+                }
+                if let Some(cap) = c.log_std_cap(stage) {
+                    let cap = cap.iter().map(|&m| toml::Value::Float(m));
+                    row.insert("log_std_cap".into(), toml::Value::Array(cap.collect()));
                 }
                 let terms = c.reward_terms(stage);
                 if !terms.is_empty() {

@@ -571,6 +571,45 @@ pub struct Curriculum {
     /// the others less (crates/crane-ppo/REWARD.md, sessions 9 and 12).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scene_weights: Option<SceneWeights>,
+    /// Caps on the policy's log standard deviation (the exploration noise), each from a
+    /// stage on (default: none, the std as learned throughout). The noise of a learned
+    /// std of 0.24 (x 0.25 m per 0.1 s step) walks the boom tip by about 0.37 m over one
+    /// swing period of the hook, more than the 0.3 m a final stage asks for; a cap that
+    /// shrinks with the stage's tolerance keeps the training noise below it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub log_std_cap: Vec<StageLogStd>,
+}
+
+/// A cap on the policy's log standard deviation from a curriculum stage on: before every
+/// rollout of stage `from_stage` (0-based) and later ones, the log std of each action
+/// component is set to at most its cap (until a later stage's cap takes over). Read as
+/// `STAGE:MAX` (every component) or `STAGE:MX/MY/MZ` (the tip increment's x, y and z; `inf`
+/// leaves a component as learned), e.g. `4:-1.8` or `4:-1.8/-1.8/inf`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageLogStd {
+    /// The first stage with this cap.
+    pub from_stage: u32,
+    /// The largest log std (natural log of the std of the [-1, 1] action): one value for
+    /// every component, or one per component.
+    pub max: Vec<f64>,
+}
+
+impl FromStr for StageLogStd {
+    type Err = PpoError;
+
+    fn from_str(s: &str) -> Result<StageLogStd, PpoError> {
+        let bad = || PpoError::Config {
+            field: "curriculum.log_std_cap".into(),
+            problem: format!("`{s}` is not STAGE:MAX or STAGE:MX/MY/MZ (e.g. 4:-1.8)"),
+        };
+        let (from_stage, max) = split_stage(s, &bad)?;
+        let max = max
+            .split('/')
+            .map(|m| m.trim().parse::<f64>().map_err(|_| bad()))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(StageLogStd { from_stage, max })
+    }
 }
 
 /// Episode shares of the scenes of a training mix: from stage `from_stage` (0-based) to the
@@ -745,6 +784,7 @@ impl Curriculum {
             near_targets: None,
             final_reach_tol_m: None,
             scene_weights: None,
+            log_std_cap: Vec::new(),
         }
     }
 
@@ -853,6 +893,20 @@ impl Curriculum {
                 });
             }
         }
+        for c in &self.log_std_cap {
+            self.check_stage("curriculum.log_std_cap", c.from_stage)?;
+            let ok = matches!(c.max.len(), 1 | 3)
+                && c.max.iter().all(|m| m.is_finite() || *m == f64::INFINITY);
+            if !ok {
+                return Err(PpoError::Config {
+                    field: "curriculum.log_std_cap".into(),
+                    problem: format!(
+                        "give one cap or one per component of the tip increment (x, y, z), each a number or inf (got {:?})",
+                        c.max
+                    ),
+                });
+            }
+        }
         for r in &self.stage_reward {
             let field = || "curriculum.stage_reward".to_string();
             if r.from_stage as usize > self.reach_tol_m.len() {
@@ -935,6 +989,16 @@ impl Curriculum {
             .as_ref()
             .filter(|w| stage >= w.from_stage as usize)
             .map(|w| w.weights.as_slice())
+    }
+
+    /// The cap on the log std at stage `stage`: the one of the latest `log_std_cap` entry
+    /// that has started (a later one in the list wins at the same stage), none before any.
+    pub fn log_std_cap(&self, stage: usize) -> Option<&[f64]> {
+        self.log_std_cap
+            .iter()
+            .filter(|c| c.from_stage as usize <= stage)
+            .max_by_key(|c| c.from_stage)
+            .map(|c| c.max.as_slice())
     }
 
     /// The largest obstacle offset of an episode (m; 0 without one).

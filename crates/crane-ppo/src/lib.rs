@@ -62,7 +62,8 @@ pub use checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Pro
 pub use config::PpoConfig;
 pub use crane::{
     CraneEnv, Curriculum, MIXED_TASK, NearTargets, ObsLayout, PpoController, PpoScenarioConfig,
-    SHIFT_CLEARANCE_M, SceneWeights, StageReward, env_info, mix_info, mix_len, near_target_seed,
+    SHIFT_CLEARANCE_M, SceneWeights, StageLogStd, StageReward, env_info, mix_info, mix_len,
+    near_target_seed,
 };
 pub use curve::{CurveRow, LearningCurve};
 pub use env::{EnvStep, PointMass, PpoEnv};

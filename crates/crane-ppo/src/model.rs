@@ -169,6 +169,31 @@ impl ActorCritic {
         c.0
     }
 
+    /// This network with each component of its log std at most its cap in `max` (one cap
+    /// for every component, or one per component; an infinite one leaves it as it is): a
+    /// cap on the exploration noise. The parameter keeps its identity, and so the
+    /// optimiser's state for it, and whether it takes gradients.
+    pub fn cap_log_std(mut self, max: &[f64]) -> ActorCritic {
+        let a = self.act_dim();
+        assert!(
+            max.len() == 1 || max.len() == a,
+            "{} log std caps for {a} actions",
+            max.len()
+        );
+        let cap = |k: usize| max[k.min(max.len() - 1)] as f32;
+        self.log_std = self.log_std.map(|t| {
+            let (shape, device, grad) = (t.shape(), t.device(), t.is_require_grad());
+            let v = values(t)
+                .into_iter()
+                .enumerate()
+                .map(|(k, x)| x.min(cap(k)))
+                .collect::<Vec<_>>();
+            let t = Tensor::from_data(TensorData::new(v, shape), &device);
+            if grad { t.require_grad() } else { t }
+        });
+        self
+    }
+
     /// This network moved towards `other`, a network of the same shape: every parameter
     /// becomes `decay * self + (1 - decay) * other` (one step of an exponential moving
     /// average of the weights, in f32 as the weights are, parameter by parameter in the
@@ -421,5 +446,37 @@ mod fast_tests {
             assert!((fv - v[r]).abs() < 1e-5 * (1.0 + v[r].abs()));
         }
         assert_eq!(fast.log_std, vec![-0.3f32; 3]);
+    }
+
+    #[test]
+    fn a_cap_on_the_log_std_keeps_the_parameter_and_its_gradient() {
+        let device = Device::flex().autodiff();
+        let net = ActorCritic::new(5, 3, &[8], -1.0, 9, &device);
+        let id = net.log_std.id;
+        let before = net.parameters();
+        let capped = net.clone().cap_log_std(&[-2.0]);
+        let some = net.clone().cap_log_std(&[-2.0, f64::INFINITY, -0.5]);
+        assert_eq!(values(some.log_std.val().inner()), [-2.0f32, -1.0, -1.0]);
+        assert_eq!(capped.log_std.id, id);
+        assert_eq!(values(capped.log_std.val().inner()), vec![-2.0f32; 3]);
+        // Only the log std changed (it comes last in the parameter list).
+        let after = capped.parameters();
+        assert_eq!(after[..after.len() - 3], before[..before.len() - 3]);
+        // A cap above the std leaves it as it is.
+        assert_eq!(
+            values(net.clone().cap_log_std(&[0.0]).log_std.val().inner()),
+            [-1.0f32; 3]
+        );
+        // The capped parameter still takes gradients.
+        let obs = Tensor::<2>::from_data(TensorData::new(vec![0.5f32; 10], [2, 5]), &device);
+        let act = Tensor::<2>::from_data(TensorData::new(vec![0.3f32; 6], [2, 3]), &device);
+        let (logp, _) = capped.log_prob_entropy(obs, act);
+        let grads = logp.sum().backward();
+        let g = capped
+            .log_std
+            .val()
+            .grad(&grads)
+            .expect("a gradient for the log std");
+        assert!(values(g).iter().all(|x| x.abs() > 0.0));
     }
 }

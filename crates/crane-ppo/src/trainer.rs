@@ -202,6 +202,8 @@ pub struct Trainer<E: PpoEnv> {
     act_dim: usize,
     progress: Progress,
     recent: VecDeque<EpisodeStats>,
+    /// The cap on the policy's log std, applied before every rollout (none: as learned).
+    log_std_cap: Option<Vec<f64>>,
 }
 
 impl<E: PpoEnv> Trainer<E> {
@@ -365,6 +367,7 @@ impl<E: PpoEnv> Trainer<E> {
             act_dim,
             progress,
             recent: VecDeque::with_capacity(STATS_WINDOW),
+            log_std_cap: None,
             cfg,
         }
     }
@@ -399,6 +402,14 @@ impl<E: PpoEnv> Trainer<E> {
         self.progress.stage = stage;
     }
 
+    /// Holds the policy's log std at most `cap` (one value for every action component or
+    /// one per component, see [`ActorCritic::cap_log_std`]) before every rollout from the
+    /// next on (none: as learned). A curriculum stage's setting: it is not kept in
+    /// checkpoints, the stage is, and a resumed run sets it again.
+    pub fn set_log_std_cap(&mut self, cap: Option<&[f64]>) {
+        self.log_std_cap = cap.map(<[f64]>::to_vec);
+    }
+
     /// Collects one rollout and updates the networks on it. `total_steps` is the run's
     /// length, for learning-rate annealing.
     pub fn iterate(&mut self, total_steps: u64) -> Result<IterationStats, PpoError> {
@@ -408,6 +419,9 @@ impl<E: PpoEnv> Trainer<E> {
         } else {
             self.cfg.learning_rate
         };
+        if let Some(cap) = &self.log_std_cap {
+            self.model = self.model.clone().cap_log_std(cap);
+        }
         let t0 = Instant::now();
         let episodes = self.rollout()?;
         let rollout_s = t0.elapsed().as_secs_f64();

@@ -946,6 +946,104 @@ fn the_final_stage_can_ask_for_a_margin_below_the_scenes_tolerance() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A cap on the log std from a stage on: the stages' caps (a later one wins), the checks
+/// and the parse, and a tiny run whose policy's std is held at the cap from that stage on,
+/// recorded in its stage row and its checkpoint; without stages the option is refused.
+#[test]
+fn a_log_std_cap_holds_the_exploration_noise_from_its_stage() {
+    use clap::Parser;
+    use crane_ppo::cli::{Args, run};
+    use crane_ppo::{Curriculum, StageLogStd};
+    let s = Scenario::by_name("unloading_free").unwrap();
+    let cap = |from_stage, max: &[f64]| StageLogStd {
+        from_stage,
+        max: max.to_vec(),
+    };
+    let inf = f64::INFINITY;
+    let mut c = Curriculum {
+        log_std_cap: vec![cap(1, &[-2.0]), cap(2, &[-3.0]), cap(2, &[-2.5, -2.5, inf])],
+        ..Curriculum::over(vec![2.0, 1.0])
+    };
+    c.validate(&s).unwrap();
+    assert_eq!(c.log_std_cap(0), None);
+    assert_eq!(c.log_std_cap(1), Some(&[-2.0][..]));
+    assert_eq!(c.log_std_cap(2), Some(&[-2.5, -2.5, inf][..]));
+    assert_eq!(c.log_std_cap(7), Some(&[-2.5, -2.5, inf][..]));
+    c.log_std_cap = vec![cap(3, &[-2.0])];
+    let e = c.validate(&s).unwrap_err().to_string();
+    assert!(e.contains("stage 3 does not exist"), "{e}");
+    for bad in [&[f64::NAN][..], &[-inf], &[-2.0, -2.0], &[]] {
+        c.log_std_cap = vec![cap(1, bad)];
+        let e = c.validate(&s).unwrap_err().to_string();
+        assert!(e.contains("log_std_cap"), "{bad:?}: {e}");
+    }
+    assert_eq!("4: -1.8".parse::<StageLogStd>().unwrap(), cap(4, &[-1.8]));
+    let axes = "4:-1.8/-1.9/inf".parse::<StageLogStd>().unwrap();
+    assert_eq!(axes, cap(4, &[-1.8, -1.9, inf]));
+    for bad in ["-1.8", "x:-1.8", "4:low", "4:-1.8/"] {
+        let e = bad.parse::<StageLogStd>().unwrap_err().to_string();
+        assert!(e.contains("STAGE:MAX"), "{bad}: {e}");
+    }
+
+    let dir = tmp("log-std-cap");
+    let std_of = |out: &Path| {
+        let p =
+            crane_ppo::Policy::from_checkpoint(Checkpoint::load(&out.join("model.ppo")).unwrap())
+                .unwrap();
+        crane_ppo::model::FastNet::new(p.network()).log_std
+    };
+    let stage = [
+        "--steps",
+        "256",
+        "--validation-episodes",
+        "0",
+        "--reach-curriculum",
+        "2",
+        "--curriculum-max-stage-steps",
+        "64",
+    ];
+    let free = dir.join("free");
+    run(
+        &Args::try_parse_from(tiny_run("unloading_free", &stage, &free)).unwrap(),
+        None,
+    )
+    .unwrap();
+    // The scene's initial log std is -1; a few tiny updates move it by little.
+    assert!(
+        std_of(&free).iter().all(|l| *l > -1.1),
+        "{:?}",
+        std_of(&free)
+    );
+    let capped = dir.join("capped");
+    let mut extra = stage.to_vec();
+    // The x and y components capped, z as learned.
+    extra.extend(["--curriculum-log-std", "1:-2.5/-2.5/inf"]);
+    run(
+        &Args::try_parse_from(tiny_run("unloading_free", &extra, &capped)).unwrap(),
+        None,
+    )
+    .unwrap();
+    // Capped before each of the rollouts of stage 1; the last update moves it by little.
+    let l = std_of(&capped);
+    assert!(l[..2].iter().all(|l| (-2.52..=-2.48).contains(l)), "{l:?}");
+    assert!(l[2] > -1.1, "{l:?}");
+    let run_toml: toml::Table = std::fs::read_to_string(capped.join("run.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let stages = run_toml["curriculum_stages"].as_array().unwrap();
+    let row = stages[0]["log_std_cap"].as_array().unwrap();
+    let row: Vec<f64> = row.iter().map(|v| v.as_float().unwrap()).collect();
+    assert_eq!(row, [-2.5, -2.5, inf], "{stages:?}");
+    let m = Checkpoint::load(&capped.join("model.ppo")).unwrap();
+    let rec = &m.meta.env["curriculum"]["log_std_cap"][0]["max"][1];
+    assert_eq!(rec.as_float(), Some(-2.5), "{rec:?}");
+    let out = dir.join("refused");
+    let a = tiny_run("unloading_free", &["--curriculum-log-std", "0:-2"], &out);
+    assert_refused(&a, "--reach-curriculum", &out);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A scenario mix: each episode seed picks one scenario, the same one every time, and
 /// both appear; scenarios with different lidars cannot be mixed under `extended`.
 #[test]
