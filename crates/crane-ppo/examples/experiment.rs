@@ -170,6 +170,14 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    // The exploration noise the policy ended training with (the evaluation acts with the
+    // mean): the std of each component of the [-1, 1] action.
+    let std: Vec<String> = crane_ppo::model::FastNet::new(ctrl.policy().network())
+        .log_std
+        .iter()
+        .map(|l| format!("{:.3}", l.exp()))
+        .collect();
+    println!("{}: action std {}", path.display(), std.join(", "));
     if !exp.eval_scenario.is_empty() {
         mix = match load_scenarios(&exp.eval_scenario) {
             Ok(s) => s,

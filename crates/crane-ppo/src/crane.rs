@@ -574,8 +574,9 @@ pub struct Curriculum {
     /// Caps on the policy's log standard deviation (the exploration noise), each from a
     /// stage on (default: none, the std as learned throughout). The noise of a learned
     /// std of 0.24 (x 0.25 m per 0.1 s step) walks the boom tip by about 0.37 m over one
-    /// swing period of the hook, more than the 0.3 m a final stage asks for; a cap that
-    /// shrinks with the stage's tolerance keeps the training noise below it.
+    /// swing period of the payload (3.9 s), more than the 0.3 m of the final stage; caps on
+    /// the horizontal components that shrink with the stage's tolerance keep it below that
+    /// (crates/crane-ppo/REWARD.md, session 13).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub log_std_cap: Vec<StageLogStd>,
 }
