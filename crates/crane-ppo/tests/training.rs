@@ -700,6 +700,17 @@ fn tiny_run(scenario: &str, extra: &[&str], out: &Path) -> Vec<String> {
     argv
 }
 
+/// Options of a tiny run with one curriculum stage before the scenes' own, which ends
+/// after 64 steps, and no checkpoint selection.
+const ONE_STAGE: [&str; 6] = [
+    "--validation-episodes",
+    "0",
+    "--reach-curriculum",
+    "2",
+    "--curriculum-max-stage-steps",
+    "64",
+];
+
 /// `train-ppo` with `argv` fails before training with an error that names `want`, and
 /// writes no model to `out`.
 fn assert_refused(argv: &[String], want: &str, out: &Path) {
@@ -918,17 +929,11 @@ fn the_final_stage_can_ask_for_a_margin_below_the_scenes_tolerance() {
     let a = tiny_run(
         "unloading_free",
         &[
-            "--steps",
-            "128",
-            "--validation-episodes",
-            "0",
-            "--reach-curriculum",
-            "2",
-            "--curriculum-max-stage-steps",
-            "64",
-            "--curriculum-final-tol",
-            "0.25",
-        ],
+            &["--steps", "128"][..],
+            &ONE_STAGE,
+            &["--curriculum-final-tol", "0.25"],
+        ]
+        .concat(),
         &out,
     );
     run(&Args::try_parse_from(&a).unwrap(), None).unwrap();
@@ -992,16 +997,7 @@ fn a_log_std_cap_holds_the_exploration_noise_from_its_stage() {
                 .unwrap();
         crane_ppo::model::FastNet::new(p.network()).log_std
     };
-    let stage = [
-        "--steps",
-        "256",
-        "--validation-episodes",
-        "0",
-        "--reach-curriculum",
-        "2",
-        "--curriculum-max-stage-steps",
-        "64",
-    ];
+    let stage = [&["--steps", "256"][..], &ONE_STAGE].concat();
     let free = dir.join("free");
     run(
         &Args::try_parse_from(tiny_run("unloading_free", &stage, &free)).unwrap(),
