@@ -392,6 +392,9 @@ const SHIFT_STREAM: u64 = 0x0053_4849_4654;
 /// How close a moved obstacle may come to the payload at its start or its target (m).
 pub const SHIFT_CLEARANCE_M: f64 = 0.3;
 
+/// Components of the crane's action: the boom tip's increment in x, y and z.
+const TIP_ACTION_DIM: usize = 3;
+
 /// Which of `n` scenarios an episode seed picks (SplitMix64 finaliser, so that the choice
 /// is unrelated to the target drawn from the same seed).
 fn pick(seed: u64, n: usize) -> usize {
@@ -428,7 +431,7 @@ impl PpoEnv for CraneEnv {
     }
 
     fn act_dim(&self) -> usize {
-        3
+        TIP_ACTION_DIM
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
@@ -896,7 +899,7 @@ impl Curriculum {
         }
         for c in &self.log_std_cap {
             self.check_stage("curriculum.log_std_cap", c.from_stage)?;
-            let ok = matches!(c.max.len(), 1 | 3)
+            let ok = (c.max.len() == 1 || c.max.len() == TIP_ACTION_DIM)
                 && c.max.iter().all(|m| m.is_finite() || *m == f64::INFINITY);
             if !ok {
                 return Err(PpoError::Config {
@@ -1098,7 +1101,7 @@ impl PpoController {
     /// The controller of a loaded policy (its layout must be `paper` or `extended`).
     pub fn new(policy: Policy) -> Result<PpoController, PpoError> {
         let layout: ObsLayout = policy.layout().name.parse()?;
-        if policy.act_dim() != 3 {
+        if policy.act_dim() != TIP_ACTION_DIM {
             return Err(PpoError::Checkpoint(format!(
                 "the policy has {} action components, the crane takes 3",
                 policy.act_dim()
