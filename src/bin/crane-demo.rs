@@ -1,6 +1,7 @@
 //! A short demonstration of the simulation: the operator's direct lift (straight up to a
 //! clearance height, straight across, straight down) driven by a scripted tip reference
 //! on one scenario and target; prints the outcome, the time and the swing.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
 
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -13,8 +14,7 @@ use crane_sim::{Env, SimConfig};
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Args {
-    /// Scenario: a shipped name (loading_free, loading_lidar, loading_fence,
-    /// unloading_free, unloading_fence) or a path to a .toml file.
+    /// Scenario: a shipped name (see `bench-planners --list`) or a path to a .toml file.
     #[arg(long, default_value = "unloading_free")]
     scenario: String,
     /// Seed of the target drawn from the scenario's target region.
@@ -28,24 +28,13 @@ struct Args {
     speed_m_s: f64,
 }
 
-fn load(spec: &str) -> Result<Scenario, String> {
-    let path = std::path::Path::new(spec);
-    let r = if spec.ends_with(".toml") || path.exists() {
-        Scenario::load(path)
-    } else {
-        Scenario::by_name(spec)
-    };
-    r.map_err(|e| e.to_string())
-}
-
-#[allow(clippy::print_stdout)]
 fn main() -> ExitCode {
     let args = Args::parse();
     if !(args.speed_m_s > 0.0 && args.clearance_m >= 0.0) {
         eprintln!("error: --speed-m-s must be positive and --clearance-m not negative");
         return ExitCode::from(2);
     }
-    let scenario = match load(&args.scenario) {
+    let scenario = match Scenario::resolve(&args.scenario) {
         Ok(s) => Arc::new(s),
         Err(e) => {
             eprintln!("error: {e}");

@@ -128,21 +128,16 @@ fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, String> {
 /// the other task kind or one that reads another number of values.
 fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, String> {
     let c = crane_ppo::PpoController::load(path).map_err(|e| e.to_string())?;
-    let trained_on = c
-        .policy()
-        .env_info()
-        .get("scenarios")
-        .or_else(|| c.policy().env_info().get("scenario"))
-        .map(ToString::to_string)
-        .unwrap_or_default();
+    let env = c.policy().provenance().env.as_ref();
+    let trained_on = env.map(|e| e.scene_names().join(", ")).unwrap_or_default();
     // Checkpoints written before the task was recorded carry no `task`: accepted.
-    if let Some(trained) = c.policy().env_info().get("task").and_then(|v| v.as_str())
-        && trained != crane_ppo::MIXED_TASK
-        && trained != s.task.name()
+    if let Some(trained) = env.and_then(|e| e.task)
+        && !trained.serves(s.task)
     {
         return Err(format!(
-            "{} is a policy for {trained} scenarios; scenario `{}` is {}",
+            "{} is a policy for {} scenarios; scenario `{}` is {}",
             path.display(),
+            trained.name(),
             s.name,
             s.task.name()
         ));
@@ -345,10 +340,16 @@ mod tests {
         let mut ckpt = crane_ppo::Checkpoint::load(&committed).unwrap();
         let path = std::env::temp_dir().join(format!("crane-task-{}.ppo", std::process::id()));
         let mut run = |task: Option<&str>, s: &Scenario| {
-            match task {
-                Some(t) => ckpt.meta.env.insert("task".into(), t.into()),
-                None => ckpt.meta.env.remove("task"),
-            };
+            let env = ckpt
+                .meta
+                .env
+                .as_mut()
+                .expect("the committed model records its env");
+            env.task = task.map(|t| {
+                toml::Value::from(t)
+                    .try_into::<crane_ppo::TrainedTask>()
+                    .expect("a task name")
+            });
             ckpt.save(&path).unwrap();
             ppo_at(&path, s).map(|_| ()).map_err(|e| e.to_string())
         };

@@ -265,13 +265,14 @@ pub struct RewardSpec {
     /// Also give `p4` when the episode ends because the swing exceeded theta_thr, the
     /// paper's "maximum allowable swing angle" (default: false, collisions only). Without
     /// it that ending costs nothing, and far from the target, where `p1 * 2^-|L|` is
-    /// about zero, ending early is as good as carrying on (crates/crane-ppo/REWARD.md).
+    /// about zero, ending early is as good as carrying on (docs/experiments.md).
     #[serde(default)]
     pub p4_on_swing_limit: bool,
     /// Give `p4` when the swing limit ends the episode before the payload has lifted off
     /// its support (default: false): the rope leans because the crane pulls its resting
     /// load sideways, a side pull, which crane operation forbids, not a swing. Implied by
-    /// `p4_on_swing_limit` (crates/crane-ppo/REWARD.md, session 4).
+    /// `p4_on_swing_limit`. It punishes the lift-off trap of a policy that drags the
+    /// resting load sideways until the swing limit ends the episode (docs/experiments.md).
     #[serde(default)]
     pub p4_on_side_pull: bool,
 }
@@ -431,7 +432,40 @@ impl Scenario {
 
     /// Loads a shipped scenario by name (`loading_fence`).
     pub fn by_name(name: &str) -> Result<Scenario, ScenarioError> {
-        Self::load(&Self::shipped_dir().join(format!("{name}.toml")))
+        let file = Self::shipped_dir().join(format!("{name}.toml"));
+        if !file.is_file() {
+            return Err(ScenarioError::Unknown {
+                name: name.to_string(),
+                shipped: Self::shipped_names(),
+            });
+        }
+        Self::load(&file)
+    }
+
+    /// The one scenario resolver of every command: `spec` is a path when it ends in
+    /// `.toml` or holds a `/`, else the name of a shipped scenario.
+    pub fn resolve(spec: &str) -> Result<Scenario, ScenarioError> {
+        if spec.ends_with(".toml") || spec.contains('/') {
+            Self::load(Path::new(spec))
+        } else {
+            Self::by_name(spec)
+        }
+    }
+
+    /// The names of the shipped scenarios (the `.toml` files of [`Self::shipped_dir`]),
+    /// sorted.
+    pub fn shipped_names() -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(Self::shipped_dir())
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.path())
+                    .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                    .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        names.sort();
+        names
     }
 
     /// Reads, parses and validates a scenario file.

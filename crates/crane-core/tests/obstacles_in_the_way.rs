@@ -5,28 +5,43 @@ use std::sync::Arc;
 
 use crane_core::{Scenario, SceneKind, Task};
 
-/// Share of 100 seeded targets whose straight start-to-target payload sweep (sampled
-/// every 5 cm) intersects an obstacle.
-fn blocked_share(name: &str) -> f64 {
-    let s = Arc::new(Scenario::by_name(name).expect("scenario"));
+/// Whether the payload at `pose` intersects an obstacle of `s`; a shape pair parry cannot
+/// test is a failure, not "clear".
+fn hits_an_obstacle(s: &Scenario, pose: &glamx::Pose3) -> bool {
     let shape = s.payload.shape();
-    let mut blocked = 0;
-    for seed in 0..100 {
-        let task = Task::sample(Arc::clone(&s), seed);
-        let (a, b) = (s.payload.start, task.target);
-        let n = ((b - a).length() / 0.05).ceil() as usize;
-        let hit = (0..=n).any(|i| {
-            let p = a.lerp(b, i as f64 / n as f64);
-            let pose = s.payload.pose_at(p, s.payload.yaw_rad);
-            s.scene.of_kind(SceneKind::Obstacle).any(|o| {
-                parry3d::query::intersection_test(&o.pose, o.shape.as_ref(), &pose, shape.as_ref())
-                    .map(|r| r.intersecting)
-                    .unwrap_or(false)
+    s.scene.of_kind(SceneKind::Obstacle).any(|o| {
+        parry3d::query::intersection_test(&o.pose, o.shape.as_ref(), pose, shape.as_ref())
+            .unwrap_or_else(|e| panic!("{}: parry cannot test {}: {e:?}", s.name, o.name))
+            .intersecting
+    })
+}
+
+/// For each of 100 seeded targets, whether the straight start-to-target payload sweep
+/// (sampled every 5 cm) intersects an obstacle.
+fn blocked(name: &str) -> Vec<bool> {
+    let s = Arc::new(Scenario::by_name(name).expect("scenario"));
+    (0..100)
+        .map(|seed| {
+            let task = Task::sample(Arc::clone(&s), seed);
+            let (a, b) = (s.payload.start, task.target);
+            // The ends are clear: the obstacles stand between them, not on them.
+            for end in [a, b] {
+                assert!(!hits_an_obstacle(
+                    &s,
+                    &s.payload.pose_at(end, s.payload.yaw_rad)
+                ));
+            }
+            let n = ((b - a).length() / 0.05).ceil() as usize;
+            (0..=n).any(|i| {
+                let p = a.lerp(b, i as f64 / n as f64);
+                hits_an_obstacle(&s, &s.payload.pose_at(p, s.payload.yaw_rad))
             })
-        });
-        blocked += usize::from(hit);
-    }
-    blocked as f64 / 100.0
+        })
+        .collect()
+}
+
+fn blocked_share(name: &str) -> f64 {
+    blocked(name).iter().filter(|&&b| b).count() as f64 / 100.0
 }
 
 #[test]
@@ -36,6 +51,51 @@ fn the_fence_blocks_the_straight_path_to_most_targets() {
         assert!(
             share > 0.9,
             "{name}: only {share} of straight paths blocked"
+        );
+    }
+}
+
+/// The parry test agrees, pose by pose, with the fence's geometry worked out by hand: the
+/// column (yaw 0: 5 m along x, radius r) lies across the fence's whole width (x from -9
+/// to 2 m), so it touches the fence when its circular cross-section in the y-z plane comes
+/// within r of the fence's rectangle (y within 0.06 m of 3.6, z from 0 to 2). Poses within
+/// 5 mm of touching are left out: parry's GJK test of a cylinder against a box is exact
+/// to about a millimetre.
+#[test]
+fn the_fence_sweep_agrees_with_the_geometry_by_hand() {
+    for name in ["loading_fence", "unloading_fence"] {
+        let s = Arc::new(Scenario::by_name(name).expect("scenario"));
+        assert_eq!(s.payload.yaw_rad, 0.0, "{name}");
+        let r = s.payload.radius_m;
+        let (mut checked, mut touching) = (0, 0);
+        for seed in 0..20 {
+            let (a, b) = (s.payload.start, Task::sample(Arc::clone(&s), seed).target);
+            let n = ((b - a).length() / 0.05).ceil() as usize;
+            for i in 0..=n {
+                let p = a.lerp(b, i as f64 / n as f64);
+                assert!(
+                    p.x - 2.5 > -9.0 && p.x + 2.5 < 2.0,
+                    "{name}: the column within the fence's width"
+                );
+                let dy = ((p.y - 3.6).abs() - 0.06).max(0.0);
+                let dz = (p.z - 2.0).max(0.0) + (-p.z).max(0.0);
+                let gap = dy.hypot(dz) - r;
+                if gap.abs() < 5e-3 {
+                    continue;
+                }
+                let parry = hits_an_obstacle(&s, &s.payload.pose_at(p, s.payload.yaw_rad));
+                assert_eq!(
+                    parry,
+                    gap < 0.0,
+                    "{name} seed {seed} at {p}: gap {gap:.4} m"
+                );
+                checked += 1;
+                touching += usize::from(parry);
+            }
+        }
+        assert!(
+            checked > 1000 && touching > 20,
+            "{name}: {checked} poses, {touching} touching"
         );
     }
 }

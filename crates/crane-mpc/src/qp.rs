@@ -764,10 +764,10 @@ fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, QpError> {
         .tol_gap_abs(cfg.tolerance)
         .tol_gap_rel(cfg.tolerance)
         .tol_feas(cfg.tolerance)
-        // Measured on this QP (N = 20, 10 knots): equilibration made clarabel take 16
-        // iterations instead of 9 (its scaling is fixed at build time while the joint
-        // rows change every decision), and iterative refinement cost 40 % more time
-        // without changing a status; both are off.
+        // Equilibration and iterative refinement are off. On this QP (N = 20, 10 knots)
+        // equilibration takes clarabel 16 iterations instead of 9 (its scaling is fixed
+        // at build time while the joint rows change every decision), and iterative
+        // refinement costs 40 % more time without changing a status.
         .equilibrate_enable(false)
         .iterative_refinement_enable(false)
         .build()

@@ -1,28 +1,44 @@
-//! Reward-engineering experiments: `train-ppo` on a scenario whose reward parameters and
-//! episode length are overridden in code (the scenario files stay untouched), then a
-//! deterministic evaluation of the final model on validation targets drawn with seeds that
-//! are not the scenario's evaluation seeds.
+//! Research experiments on a recipe: train it with the scenes' reward parameters, episode
+//! length or tip step overridden in code (the scenario and recipe files stay untouched),
+//! then evaluate the model deterministically on validation targets drawn with seeds that
+//! are not the scenarios' evaluation seeds, or validate every checkpoint of a run.
 //!
-//! `cargo run --release -p crane-ppo --example experiment -- --scenario loading_free
-//!  --out /tmp/exp --p1 10 --p3 -0.01 --steps 1000000`
+//! `cargo run --release -p crane-ppo --example experiment -- --recipe recipes/model2_loading.toml
+//!  --out /tmp/exp --p1 10 --p3 -0.01 --steps 100000`
 #![allow(clippy::print_stdout, clippy::print_stderr, missing_docs)]
 
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 
 use clap::Parser;
 use crane_core::{Controller, Scenario, Task};
-use crane_ppo::PpoController;
-use crane_ppo::cli::{Args, load_scenarios, run};
 use crane_ppo::select::VALIDATION_SEED;
+use crane_ppo::{PpoController, Recipe};
 use crane_sim::{Env, RunOptions, SimConfig, run_task};
 
 #[derive(Debug, Parser)]
 struct Exp {
-    #[command(flatten)]
-    train: Args,
-    /// Override reward p1 (closeness, p1 * 2^-|L|).
+    /// The recipe to train.
+    #[arg(long)]
+    recipe: PathBuf,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Stop after this many steps (a prefix of the recipe's run).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Overwrite a model in --out.
+    #[arg(long)]
+    force: bool,
+    /// Override reward p1 (closeness, p1 * 2^-|L|) of every scene, before the recipe's terms.
     #[arg(long)]
     p1: Option<f64>,
     /// Override reward p2 (swing, p2 * theta / theta_thr).
@@ -49,6 +65,9 @@ struct Exp {
     /// Override the largest boom-tip increment per control period (m).
     #[arg(long)]
     max_tip_step: Option<f64>,
+    /// Train with a constant learning rate (the recipe's `anneal_lr` off).
+    #[arg(long)]
+    constant_lr: bool,
     /// Validation episodes after training (0: none).
     #[arg(long, default_value_t = 50)]
     eval_episodes: u32,
@@ -67,86 +86,89 @@ struct Exp {
     /// its model) and print the table.
     #[arg(long)]
     select_only: bool,
-    /// Train with a constant learning rate (drops the scenarios' `anneal_lr`).
-    #[arg(long)]
-    constant_lr: bool,
     /// Validate on these scenarios instead of the training ones (validation seeds, not
     /// the scenarios' evaluation seeds).
     #[arg(long, value_delimiter = ',')]
     eval_scenario: Vec<String>,
     /// Evaluate this checkpoint instead of `<out>/model.ppo`.
     #[arg(long)]
-    model: Option<std::path::PathBuf>,
+    model: Option<PathBuf>,
+}
+
+/// The scene edits the options ask for.
+fn edit(exp: &Exp, s: &mut Scenario) {
+    let r = &mut s.reward;
+    for (field, v) in [
+        (&mut r.p1, exp.p1),
+        (&mut r.p2, exp.p2),
+        (&mut r.p3, exp.p3),
+        (&mut r.p4, exp.p4),
+        (&mut r.p5, exp.p5),
+    ] {
+        if let Some(v) = v {
+            *field = v;
+        }
+    }
+    r.p4_on_swing_limit |= exp.p4_swing;
+    r.p4_on_side_pull |= exp.p4_side_pull;
+    if let Some(v) = exp.max_steps {
+        s.limits.max_steps = v;
+    }
+    if let Some(v) = exp.max_tip_step {
+        s.limits.max_tip_step_m = v;
+    }
 }
 
 fn main() -> ExitCode {
     let exp = Exp::parse();
-    let mut mix = match load_scenarios(&exp.train.scenario) {
-        Ok(s) => s,
+    let mut recipe = match Recipe::read(&exp.recipe) {
+        Ok(r) => r,
         Err(e) => {
             eprintln!("{e}");
             return ExitCode::FAILURE;
         }
     };
-    for s in &mut mix {
-        if let Some(v) = exp.p1 {
-            s.reward.p1 = v;
+    if exp.constant_lr {
+        recipe.ppo.0.anneal_lr = false;
+    }
+    let loaded = match recipe.resolve_with(exp.recipe.parent(), |s| edit(&exp, s)) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::FAILURE;
         }
-        if let Some(v) = exp.p2 {
-            s.reward.p2 = v;
-        }
-        if let Some(v) = exp.p3 {
-            s.reward.p3 = v;
-        }
-        if let Some(v) = exp.p4 {
-            s.reward.p4 = v;
-        }
-        if let Some(v) = exp.p5 {
-            s.reward.p5 = v;
-        }
-        if exp.p4_swing {
-            s.reward.p4_on_swing_limit = true;
-        }
-        if exp.p4_side_pull {
-            s.reward.p4_on_side_pull = true;
-        }
-        if let Some(v) = exp.max_steps {
-            s.limits.max_steps = v;
-        }
-        if let Some(v) = exp.max_tip_step {
-            s.limits.max_tip_step_m = v;
-        }
-        if exp.constant_lr
-            && let Some(toml::Value::Table(t)) = s.planners.get_mut("ppo")
-        {
-            t.remove("anneal_lr");
-        }
+    };
+    for s in &loaded.scenes {
+        let r = &s.reward;
         eprintln!(
             "scenario {}: p = ({}, {}, {}, {}, {}), N_step {}",
-            s.name,
-            s.reward.p1,
-            s.reward.p2,
-            s.reward.p3,
-            s.reward.p4,
-            s.reward.p5,
-            s.limits.max_steps
+            s.name, r.p1, r.p2, r.p3, r.p4, r.p5, s.limits.max_steps
         );
     }
     if exp.select_only {
-        return select_table(&exp, &mix);
+        return select_table(&exp, &loaded.scenes);
     }
     if !exp.eval_only {
-        match run(&exp.train, Some(mix.clone())) {
+        let opts = crane_ppo::RunOptions {
+            seed: exp.seed,
+            out: exp.out.clone(),
+            threads: exp.threads,
+            resume: None,
+            stop_at: exp.steps,
+            force: exp.force,
+        };
+        match crane_ppo::train(&loaded, &opts, &mut |_| {}) {
             Ok(sum) => {
-                println!("train_steps_per_s {:.1}", sum.steps_per_s);
+                let r = &sum.record;
+                println!("train_steps_per_s {:.1}", r.train_steps_per_s);
                 println!(
                     "wall_s {:.1} (rollouts {:.1} s, updates {:.1} s)",
-                    sum.wall_s, sum.rollout_s, sum.update_s
+                    r.wall_s, r.rollout_s, r.update_s
                 );
-                if let Some(r) = sum.last {
+                if let Some(c) = sum.last {
                     println!(
                         "train_final return {:.2} success {:.3} len {:.1}",
-                        r.mean_return, r.success_rate, r.mean_episode_length
+                        c.mean_return, c.success_rate, c.mean_episode_length
                     );
                 }
             }
@@ -162,7 +184,7 @@ fn main() -> ExitCode {
     let path = exp
         .model
         .clone()
-        .unwrap_or_else(|| exp.train.out.join("model.ppo"));
+        .unwrap_or_else(|| exp.out.join("model.ppo"));
     let mut ctrl = match PpoController::load(&path) {
         Ok(c) => c,
         Err(e) => {
@@ -178,17 +200,24 @@ fn main() -> ExitCode {
         .map(|l| format!("{:.3}", l.exp()))
         .collect();
     println!("{}: action std {}", path.display(), std.join(", "));
-    if !exp.eval_scenario.is_empty() {
-        mix = match load_scenarios(&exp.eval_scenario) {
+    let scenes = if exp.eval_scenario.is_empty() {
+        loaded.scenes.clone()
+    } else {
+        match exp
+            .eval_scenario
+            .iter()
+            .map(|n| Scenario::resolve(n).map(Arc::new))
+            .collect::<Result<Vec<_>, _>>()
+        {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("{e}");
                 return ExitCode::FAILURE;
             }
-        };
-    }
-    for s in mix {
-        if let Err(e) = validate(&exp, &mut ctrl, Arc::new(s)) {
+        }
+    };
+    for s in scenes {
+        if let Err(e) = validate(&exp, &mut ctrl, s) {
             eprintln!("{e}");
             return ExitCode::FAILURE;
         }
@@ -275,8 +304,8 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
 }
 
 /// Validates every checkpoint of `<out>/checkpoints` on the training scenes.
-fn select_table(exp: &Exp, mix: &[Scenario]) -> ExitCode {
-    let dir = exp.train.out.join("checkpoints");
+fn select_table(exp: &Exp, scenes: &[Arc<Scenario>]) -> ExitCode {
+    let dir = exp.out.join("checkpoints");
     let paths = match crane_ppo::select::checkpoints_in(&dir, u64::MAX) {
         Ok(p) => p,
         Err(e) => {
@@ -284,8 +313,7 @@ fn select_table(exp: &Exp, mix: &[Scenario]) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let scenes: Vec<Arc<Scenario>> = mix.iter().cloned().map(Arc::new).collect();
-    match crane_ppo::select::select(&paths, &scenes, exp.eval_episodes, exp.train.threads) {
+    match crane_ppo::select::select(&paths, scenes, exp.eval_episodes, exp.threads) {
         Ok((cands, best)) => {
             for (i, c) in cands.iter().enumerate() {
                 println!(

@@ -23,15 +23,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::PpoError;
 use crate::config::PpoConfig;
+use crate::crane::EnvInfo;
 use crate::norm::{RewardScaler, RunningNorm};
+use crate::recipe::Recipe;
 
 /// The first bytes of every checkpoint file.
 pub const MAGIC: &[u8; 10] = b"CRANE-PPO\n";
 
-/// The version of the checkpoint format this crate writes (it reads this one and version
-/// 1). Bump it whenever the header, the sections, the network or the observation layouts
+/// The version of the checkpoint format this crate writes (it reads this one and versions
+/// 1 and 2, whose environment table also held the scene files' paths and the curriculum
+/// of those versions, and no recipe). Bump it whenever the header, the sections, the network or the observation layouts
 /// change meaning.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Which observation vector a policy reads: a name and a length.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -76,8 +79,32 @@ pub struct CheckpointMeta {
     pub reward_scaler: Option<RewardScaler>,
     /// Training progress.
     pub progress: Progress,
-    /// The training environment as the trainer was told (scenario, rewards, limits).
-    pub env: toml::Table,
+    /// The crane environment the policy was trained on (none for other environments).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub env: Option<EnvInfo>,
+    /// The resolved recipe of the run (format 3 on; none outside `train-ppo`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recipe: Option<Recipe>,
+}
+
+impl CheckpointMeta {
+    /// The environment and the recipe.
+    pub fn provenance(&self) -> Provenance {
+        Provenance {
+            env: self.env.clone(),
+            recipe: self.recipe.clone(),
+        }
+    }
+}
+
+/// How a policy was trained, as its checkpoint records it (both absent for environments
+/// other than the crane's).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Provenance {
+    /// The crane environment (scenes, reward, limits, layout, task).
+    pub env: Option<EnvInfo>,
+    /// The resolved recipe of the run.
+    pub recipe: Option<Recipe>,
 }
 
 /// A checkpoint in memory.
@@ -159,7 +186,7 @@ impl Checkpoint {
             .get("format_version")
             .and_then(toml::Value::as_integer);
         match version {
-            Some(v) if v == 1 || v == i64::from(FORMAT_VERSION) => {}
+            Some(v) if (1..=i64::from(FORMAT_VERSION)).contains(&v) => {}
             Some(v) => {
                 return Err(PpoError::FormatVersion {
                     path: path.to_path_buf(),

@@ -55,7 +55,7 @@ pub struct PpoConfig {
     /// weights` after every update, and act with it: the policy of the checkpoints and of
     /// the model (default: none, the weights as trained). Polyak averaging of the
     /// iterates smooths the step-to-step noise of the updates that an annealed learning
-    /// rate removes only at the very end of a run (`REWARD.md`, session 11).
+    /// rate removes only at the very end of a run (docs/experiments.md).
     pub policy_average: Option<f64>,
 }
 

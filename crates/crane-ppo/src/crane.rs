@@ -18,6 +18,7 @@ use crate::PpoError;
 use crate::checkpoint::LayoutInfo;
 use crate::env::{EnvStep, PpoEnv};
 use crate::policy::Policy;
+use crate::recipe::RewardOverrides;
 
 /// Which observation vector the policy reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -205,21 +206,14 @@ impl CraneEnv {
         self.swing_term = on;
     }
 
-    /// Replaces reward terms (`TERM`, `VALUE`, as `RewardSpec::set` reads them, applied in
-    /// order on top of each scene's `[reward]`) from the next episode on (a curriculum
-    /// stage); an empty list is the scenes' own reward. A term that a scene's reward
-    /// refuses is an error, and the reward stays as it was.
-    pub fn set_stage_reward(&mut self, terms: &[(String, String)]) -> Result<(), String> {
+    /// Replaces reward terms over each scene's `[reward]` from the next episode on (a
+    /// curriculum stage); no terms is the scenes' own reward. Terms that a scene's reward
+    /// refuses are an error, and the reward stays as it was.
+    pub fn set_stage_reward(&mut self, terms: &RewardOverrides) -> Result<(), String> {
         let rewards = self
             .base
             .iter()
-            .map(|s| {
-                let mut r = s.reward;
-                for (term, value) in terms {
-                    r.set(term, value)?;
-                }
-                Ok(r)
-            })
+            .map(|s| terms.apply(&s.reward))
             .collect::<Result<Vec<_>, String>>()?;
         self.stage_reward = rewards;
         Ok(())
@@ -263,8 +257,8 @@ impl CraneEnv {
 
     /// From the next episode on, each episode's seed picks scene `i` of the mix with
     /// probability `weights[i] / sum(weights)` (a curriculum's episode shares, see
-    /// [`SceneWeights`]); `None` is uniform. One weight per scene, finite, at least 0,
-    /// not all 0 (checked by [`Curriculum::validate_mix`]).
+    /// `Stage::scene_weights`); `None` is uniform. One weight per scene, finite, at least
+    /// 0, not all 0 (checked by `Curriculum::validate`).
     pub fn set_scene_weights(&mut self, weights: Option<&[f64]>) {
         self.scene_weights = weights.map(<[f64]>::to_vec);
     }
@@ -393,7 +387,7 @@ const SHIFT_STREAM: u64 = 0x0053_4849_4654;
 pub const SHIFT_CLEARANCE_M: f64 = 0.3;
 
 /// Components of the crane's action: the boom tip's increment in x, y and z.
-const TIP_ACTION_DIM: usize = 3;
+pub const TIP_ACTION_DIM: usize = 3;
 
 /// Which of `n` scenarios an episode seed picks (SplitMix64 finaliser, so that the choice
 /// is unrelated to the target drawn from the same seed).
@@ -511,574 +505,142 @@ impl PpoEnv for CraneEnv {
     }
 }
 
-/// A training curriculum on the reach tolerance: the episode counts as reached within a
-/// larger distance first, shrinking stage by stage to the scenario's own tolerance.
-/// Read from the scenario's `[planners.ppo.curriculum]` table (or the command line).
+/// What a checkpoint records about the crane environment a policy was trained on: the
+/// first training scene's reward, limits and task, and the names of every scene of the
+/// mix. The full training setup is the checkpoint's recipe.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Curriculum {
-    /// Reach tolerances of the stages before the scenario's own, largest first (m).
-    pub reach_tol_m: Vec<f64>,
-    /// A stage ends when the success rate over its latest `min_episodes` episodes
-    /// reaches this (default: 0.7).
-    #[serde(default = "default_advance")]
-    pub advance_success: f64,
-    /// The window of episodes the success rate is taken over (default: 100).
-    #[serde(default = "default_min_episodes")]
-    pub min_episodes: u32,
-    /// A stage also ends after this many training steps, whatever its success rate
-    /// (default: none). Without it a run can stay at the first stage for good: with
-    /// several scenes the success rate of a stage can hover below `advance_success`.
+pub struct EnvInfo {
+    /// The first training scene.
+    pub scenario: String,
+    /// Every training scene, when there are several.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scenarios: Vec<String>,
+    /// The observation layout.
+    pub layout: ObsLayout,
+    /// The task the policy was trained for (none: written before the task was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TrainedTask>,
+    /// The reward terms trained with (the first scene's, recipe terms applied).
+    pub p1: f64,
+    /// See [`RewardSpec::p2`].
+    pub p2: f64,
+    /// See [`RewardSpec::p3`].
+    pub p3: f64,
+    /// See [`RewardSpec::p4`].
+    pub p4: f64,
+    /// See [`RewardSpec::p5`].
+    pub p5: f64,
+    /// See [`RewardSpec::p4_on_swing_limit`].
     #[serde(default)]
-    pub max_stage_steps: Option<u64>,
-    /// The swing term r2 counts from this stage on and is 0 before it (default: none, it
-    /// counts throughout). A heavy swing penalty from the first step can keep a run from
-    /// ever finding the first stage's successes (crates/crane-ppo/REWARD.md, session 6).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub swing_from_stage: Option<u32>,
-    /// Obstacle height scale of each stage of `reach_tol_m` (one per stage, in (0, 1];
-    /// the scenario's own final stage has the obstacles as given). Default: none, the
-    /// obstacles as given throughout. A policy with a one-bit warning learns to lift over
-    /// low obstacles first, then higher ones (crates/crane-ppo/REWARD.md, session 7).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub obstacle_scale: Option<Vec<f64>>,
-    /// Reward terms that change at a stage and hold from it on, over the scenes' own
-    /// (default: none). A heavy collision penalty from the first step can teach a run to
-    /// sit still; from a later stage it refines a policy that already reaches its targets
-    /// (crates/crane-ppo/REWARD.md, session 8).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub stage_reward: Vec<StageReward>,
-    /// At every stage, each episode moves the scenes' obstacles, all together, by a
-    /// horizontal offset drawn from the episode's seed, up to this in x and in y (m;
-    /// default: none, the obstacles where the scenes have them). A policy that has seen
-    /// its obstacles only at one place learns that place, not what the warning means
-    /// (crates/crane-ppo/REWARD.md, session 9).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub obstacle_shift_m: Option<f64>,
-    /// From a stage on, each training episode draws this many targets and uses the one
-    /// nearest to an obstacle (default: none, one target as drawn). The targets just
-    /// behind an obstacle, with a steep descent after it, are the ones a policy misses
-    /// (crates/crane-ppo/REWARD.md, session 10); scenes without obstacles draw as before.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub near_targets: Option<NearTargets>,
-    /// The reach tolerance of the final stage, after `reach_tol_m` (m; default: none, the
-    /// scenario's own). At most the scenario's: a margin below it, so that the policy
-    /// learns to come nearer than the evaluation asks; checkpoint selection and evaluation
-    /// keep the scenario's tolerance. Most obstacle-free misses of model #1's unloading
-    /// policy come within 0.31-0.37 m of the target; a final stage at 0.25 m learned less,
-    /// not more precisely (crates/crane-ppo/REWARD.md, session 12).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub final_reach_tol_m: Option<f64>,
-    /// From a stage on, the episode shares of the scenes of the training mix (default:
-    /// none, uniform throughout). A mix with more episodes on one scene throughout learned
-    /// the others less (crates/crane-ppo/REWARD.md, sessions 9 and 12).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub scene_weights: Option<SceneWeights>,
-    /// Caps on the policy's log standard deviation (the exploration noise), each from a
-    /// stage on (default: none, the std as learned throughout). The noise of a learned
-    /// std of 0.24 (x 0.25 m per 0.1 s step) walks the boom tip by about 0.37 m over one
-    /// swing period of the payload (3.9 s), more than the 0.3 m of the final stage; caps on
-    /// the horizontal components that shrink with the stage's tolerance keep it below that
-    /// (crates/crane-ppo/REWARD.md, session 13).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub log_std_cap: Vec<StageLogStd>,
+    pub p4_on_swing_limit: bool,
+    /// See [`RewardSpec::p4_on_side_pull`].
+    #[serde(default)]
+    pub p4_on_side_pull: bool,
+    /// `limits.max_steps` of the first scene.
+    pub max_steps: u32,
+    /// `limits.theta_thr_deg` of the first scene.
+    pub theta_thr_deg: f64,
+    /// `limits.reach_tol_m` of the first scene.
+    pub reach_tol_m: f64,
+    /// `limits.control_period_s` of the first scene.
+    pub control_period_s: f64,
+    /// `limits.max_tip_step_m` of the first scene.
+    pub max_tip_step_m: f64,
+    /// Format 1-2 files only: the scene files' paths on the training machine.
+    #[serde(default, skip_serializing)]
+    pub source: Option<String>,
+    /// Format 1-2 files only: the scene files' paths on the training machine.
+    #[serde(default, skip_serializing)]
+    pub sources: Vec<String>,
+    /// Format 1-2 files only: the curriculum in the form of those versions (read and not
+    /// interpreted; format 3 files hold the recipe instead).
+    #[serde(default, skip_serializing)]
+    pub curriculum: Option<toml::Value>,
 }
 
-/// A cap on the policy's log standard deviation from a curriculum stage on: before every
-/// rollout of stage `from_stage` (0-based) and later ones, the log std of each action
-/// component is set to at most its cap (until a later stage's cap takes over). Read as
-/// `STAGE:MAX` (every component) or `STAGE:MX/MY/MZ` (the tip increment's x, y and z; `inf`
-/// leaves a component as learned), e.g. `4:-1.8` or `4:-1.8/-1.8/inf`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StageLogStd {
-    /// The first stage with this cap.
-    pub from_stage: u32,
-    /// The largest log std (natural log of the std of the [-1, 1] action): one value for
-    /// every component, or one per component.
-    pub max: Vec<f64>,
-}
-
-impl FromStr for StageLogStd {
-    type Err = PpoError;
-
-    fn from_str(s: &str) -> Result<StageLogStd, PpoError> {
-        let bad = || PpoError::Config {
-            field: "curriculum.log_std_cap".into(),
-            problem: format!("`{s}` is not STAGE:MAX or STAGE:MX/MY/MZ (e.g. 4:-1.8)"),
-        };
-        let (from_stage, max) = split_stage(s, &bad)?;
-        let max = max
-            .split('/')
-            .map(|m| m.trim().parse::<f64>().map_err(|_| bad()))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(StageLogStd { from_stage, max })
-    }
-}
-
-/// Episode shares of the scenes of a training mix: from stage `from_stage` (0-based) to the
-/// end of the run, each episode's seed picks scene `i` with probability `weights[i] /
-/// sum(weights)`; before it, uniformly. Read as `STAGE:W1,W2,...`, one weight per scene in
-/// the order of `--scenario`, e.g. `6:1,1,2`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SceneWeights {
-    /// The first stage with these shares.
-    pub from_stage: u32,
-    /// One weight per scene (finite, at least 0, not all 0).
-    pub weights: Vec<f64>,
-}
-
-impl FromStr for SceneWeights {
-    type Err = PpoError;
-
-    fn from_str(s: &str) -> Result<SceneWeights, PpoError> {
-        let bad = || PpoError::Config {
-            field: "curriculum.scene_weights".into(),
-            problem: format!("`{s}` is not STAGE:W1,W2,... (e.g. 6:1,1,2)"),
-        };
-        let (from_stage, rest) = split_stage(s, &bad)?;
-        let weights = rest
-            .split(',')
-            .map(|w| w.trim().parse::<f64>().map_err(|_| bad()))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(SceneWeights {
-            from_stage,
-            weights,
-        })
-    }
-}
-
-/// More training episodes at the targets nearest to an obstacle: from stage `from_stage`
-/// (0-based) to the end of the run, each episode draws `draws` targets and keeps the one
-/// nearest to an obstacle of its scene. Read as `STAGE:DRAWS`, e.g. `4:2`.
+/// The task kind a policy was trained for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NearTargets {
-    /// The first stage that draws several targets.
-    pub from_stage: u32,
-    /// Targets drawn per episode (at least 1; 1 is one target as drawn).
-    pub draws: u32,
+#[serde(rename_all = "snake_case")]
+pub enum TrainedTask {
+    /// Loading scenes only.
+    Loading,
+    /// Unloading scenes only.
+    Unloading,
+    /// A mix of loading and unloading scenes.
+    Mixed,
 }
 
-impl FromStr for NearTargets {
-    type Err = PpoError;
+impl TrainedTask {
+    /// Whether a policy of this task may run a scenario of task kind `kind`.
+    pub fn serves(self, kind: crane_core::TaskKind) -> bool {
+        match self {
+            TrainedTask::Mixed => true,
+            TrainedTask::Loading => kind == crane_core::TaskKind::Loading,
+            TrainedTask::Unloading => kind == crane_core::TaskKind::Unloading,
+        }
+    }
 
-    fn from_str(s: &str) -> Result<NearTargets, PpoError> {
-        let bad = || PpoError::Config {
-            field: "curriculum.near_targets".into(),
-            problem: format!("`{s}` is not STAGE:DRAWS (e.g. 4:2)"),
+    /// The name as checkpoints write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrainedTask::Loading => "loading",
+            TrainedTask::Unloading => "unloading",
+            TrainedTask::Mixed => "mixed",
+        }
+    }
+}
+
+impl EnvInfo {
+    /// The description of a training mix read through `layout` (at least one scene).
+    pub fn of_mix(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> EnvInfo {
+        let first = &scenarios[0];
+        let kind = |k: crane_core::TaskKind| match k {
+            crane_core::TaskKind::Loading => TrainedTask::Loading,
+            crane_core::TaskKind::Unloading => TrainedTask::Unloading,
         };
-        let (from_stage, draws) = split_stage(s, &bad)?;
-        Ok(NearTargets {
-            from_stage,
-            draws: draws.trim().parse().map_err(|_| bad())?,
-        })
-    }
-}
-
-/// Splits `STAGE:REST` into the stage number and the rest, `bad()` when it is not one.
-fn split_stage<'a>(s: &'a str, bad: &dyn Fn() -> PpoError) -> Result<(u32, &'a str), PpoError> {
-    let (stage, rest) = s.split_once(':').ok_or_else(bad)?;
-    Ok((stage.trim().parse().map_err(|_| bad())?, rest))
-}
-
-/// A reward term set from a curriculum stage on: `TERM=VALUE` as `train-ppo --reward`
-/// reads it, from stage `from_stage` (0-based) to the end of the run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StageReward {
-    /// The first stage the term holds at.
-    pub from_stage: u32,
-    /// `p1`..`p5`, `p4_on_swing_limit` or `p4_on_side_pull`.
-    pub term: String,
-    /// Its value, as in a `[reward]` line.
-    pub value: String,
-}
-
-impl FromStr for StageReward {
-    type Err = PpoError;
-
-    /// Reads `STAGE:TERM=VALUE`, e.g. `3:p4=-200`.
-    fn from_str(s: &str) -> Result<StageReward, PpoError> {
-        let bad = || PpoError::Config {
-            field: "curriculum.stage_reward".into(),
-            problem: format!("`{s}` is not STAGE:TERM=VALUE (e.g. 3:p4=-200)"),
+        let task = if scenarios.iter().all(|s| s.task == first.task) {
+            kind(first.task)
+        } else {
+            TrainedTask::Mixed
         };
-        let (from_stage, tv) = split_stage(s, &bad)?;
-        let (term, value) = tv.split_once('=').ok_or_else(bad)?;
-        Ok(StageReward {
-            from_stage,
-            term: term.trim().into(),
-            value: value.trim().into(),
-        })
-    }
-}
-
-fn default_advance() -> f64 {
-    0.7
-}
-
-fn default_min_episodes() -> u32 {
-    100
-}
-
-/// The `[planners.ppo]` table of a scenario.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PpoScenarioConfig {
-    /// Initial log standard deviation of the policy for this task (default: none, the
-    /// trainer's 0).
-    pub init_log_std: Option<f64>,
-    /// Anneal the learning rate linearly to 0 over the run (default: none, the
-    /// trainer's false).
-    pub anneal_lr: Option<bool>,
-    /// Discount factor for this task (default: none, the trainer's 0.99).
-    pub gamma: Option<f64>,
-    /// The training curriculum, if any (default: none).
-    pub curriculum: Option<Curriculum>,
-}
-
-impl PpoScenarioConfig {
-    /// Reads and checks `[planners.ppo]` of `scenario` (absent: the default).
-    pub fn from_scenario(scenario: &Scenario) -> Result<PpoScenarioConfig, PpoError> {
-        let Some(v) = scenario.planners.get("ppo") else {
-            return Ok(PpoScenarioConfig::default());
-        };
-        let c: PpoScenarioConfig = v.clone().try_into().map_err(|e| PpoError::Config {
-            field: format!("{}: [planners.ppo]", scenario.source.display()),
-            problem: e.to_string(),
-        })?;
-        if let Some(cur) = &c.curriculum {
-            cur.validate(scenario)?;
-        }
-        if let Some(v) = c.init_log_std
-            && !v.is_finite()
-        {
-            return Err(PpoError::Config {
-                field: format!("{}: [planners.ppo] init_log_std", scenario.source.display()),
-                problem: "must be finite".into(),
-            });
-        }
-        if let Some(g) = c.gamma
-            && !(g > 0.0 && g <= 1.0)
-        {
-            return Err(PpoError::Config {
-                field: format!("{}: [planners.ppo] gamma", scenario.source.display()),
-                problem: "must be in (0, 1]".into(),
-            });
-        }
-        Ok(c)
-    }
-}
-
-impl Curriculum {
-    /// A curriculum over the reach tolerances `reach_tol_m` and nothing else, with the
-    /// defaults of a `[planners.ppo.curriculum]` table that gives only them.
-    pub fn over(reach_tol_m: Vec<f64>) -> Curriculum {
-        Curriculum {
-            reach_tol_m,
-            advance_success: default_advance(),
-            min_episodes: default_min_episodes(),
-            max_stage_steps: None,
-            swing_from_stage: None,
-            obstacle_scale: None,
-            stage_reward: Vec::new(),
-            obstacle_shift_m: None,
-            near_targets: None,
-            final_reach_tol_m: None,
-            scene_weights: None,
-            log_std_cap: Vec::new(),
+        let r = &first.reward;
+        let l = &first.limits;
+        EnvInfo {
+            scenario: first.name.clone(),
+            scenarios: if scenarios.len() > 1 {
+                scenarios.iter().map(|s| s.name.clone()).collect()
+            } else {
+                Vec::new()
+            },
+            layout,
+            task: Some(task),
+            p1: r.p1,
+            p2: r.p2,
+            p3: r.p3,
+            p4: r.p4,
+            p5: r.p5,
+            p4_on_swing_limit: r.p4_on_swing_limit,
+            p4_on_side_pull: r.p4_on_side_pull,
+            max_steps: l.max_steps,
+            theta_thr_deg: l.theta_thr_deg,
+            reach_tol_m: l.reach_tol_m,
+            control_period_s: l.control_period_s,
+            max_tip_step_m: l.max_tip_step_m,
+            source: None,
+            sources: Vec::new(),
+            curriculum: None,
         }
     }
 
-    /// [`Self::validate`] for every scene of a training mix, and the episode shares
-    /// against the number of scenes.
-    pub fn validate_mix(&self, scenes: &[Arc<Scenario>]) -> Result<(), PpoError> {
-        for s in scenes {
-            self.validate(s)?;
-        }
-        if let Some(w) = &self.scene_weights
-            && w.weights.len() != scenes.len()
-        {
-            return Err(PpoError::Config {
-                field: "curriculum.scene_weights".into(),
-                problem: format!(
-                    "{} weights for {} scenes: give one per scene of the mix",
-                    w.weights.len(),
-                    scenes.len()
-                ),
-            });
-        }
-        Ok(())
-    }
-
-    /// Checks that the stages are finite, decreasing and above the final stage's tolerance
-    /// (`final_reach_tol_m`, at most the scenario's, or the scenario's own), and the stage
-    /// options against the stages.
-    pub fn validate(&self, scenario: &Scenario) -> Result<(), PpoError> {
-        let bad = |why: String| {
-            Err(PpoError::Config {
-                field: "curriculum.reach_tol_m".into(),
-                problem: why,
-            })
-        };
-        let own = scenario.limits.reach_tol_m;
-        if let Some(f) = self.final_reach_tol_m
-            && !(f.is_finite() && f > 0.0 && f <= own)
-        {
-            return Err(PpoError::Config {
-                field: "curriculum.final_reach_tol_m".into(),
-                problem: format!(
-                    "must be above 0 and at most the scenario's reach_tol_m {own} (got {f})"
-                ),
-            });
-        }
-        let final_tol = self.final_reach_tol_m.unwrap_or(own);
-        let mut prev = f64::INFINITY;
-        for &t in &self.reach_tol_m {
-            if !(t.is_finite() && t > final_tol && t < prev) {
-                return bad(format!(
-                    "stages must decrease and stay above the final stage's reach tolerance {final_tol} (got {:?})",
-                    self.reach_tol_m
-                ));
-            }
-            prev = t;
-        }
-        if let Some(k) = self.swing_from_stage {
-            self.check_stage("curriculum.swing_from_stage", k)?;
-        }
-        if let Some(sc) = &self.obstacle_scale {
-            if sc.len() != self.reach_tol_m.len() {
-                return Err(PpoError::Config {
-                    field: "curriculum.obstacle_scale".into(),
-                    problem: format!(
-                        "{} scales for {} stages: give one per stage of reach_tol_m",
-                        sc.len(),
-                        self.reach_tol_m.len()
-                    ),
-                });
-            }
-            if sc.iter().any(|v| !(*v > 0.0 && *v <= 1.0)) {
-                return Err(PpoError::Config {
-                    field: "curriculum.obstacle_scale".into(),
-                    problem: format!("scales must be in (0, 1] (got {sc:?})"),
-                });
-            }
-        }
-        if let Some(m) = self.obstacle_shift_m
-            && !(m.is_finite() && m >= 0.0)
-        {
-            return Err(PpoError::Config {
-                field: "curriculum.obstacle_shift_m".into(),
-                problem: format!("must be a distance >= 0 (got {m})"),
-            });
-        }
-        if let Some(w) = &self.scene_weights {
-            self.check_stage("curriculum.scene_weights", w.from_stage)?;
-            let ok = w.weights.iter().all(|x| x.is_finite() && *x >= 0.0)
-                && w.weights.iter().any(|x| *x > 0.0);
-            if !ok {
-                return Err(PpoError::Config {
-                    field: "curriculum.scene_weights".into(),
-                    problem: format!(
-                        "weights must be finite, at least 0 and not all 0 (got {:?})",
-                        w.weights
-                    ),
-                });
-            }
-        }
-        if let Some(n) = self.near_targets {
-            self.check_stage("curriculum.near_targets", n.from_stage)?;
-            if n.draws == 0 {
-                return Err(PpoError::Config {
-                    field: "curriculum.near_targets".into(),
-                    problem: "draws must be at least 1".into(),
-                });
-            }
-        }
-        for c in &self.log_std_cap {
-            self.check_stage("curriculum.log_std_cap", c.from_stage)?;
-            let ok = (c.max.len() == 1 || c.max.len() == TIP_ACTION_DIM)
-                && c.max.iter().all(|m| m.is_finite() || *m == f64::INFINITY);
-            if !ok {
-                return Err(PpoError::Config {
-                    field: "curriculum.log_std_cap".into(),
-                    problem: format!(
-                        "give one cap or one per component of the tip increment (x, y, z), each a number or inf (got {:?})",
-                        c.max
-                    ),
-                });
-            }
-        }
-        for r in &self.stage_reward {
-            let field = || "curriculum.stage_reward".to_string();
-            if r.from_stage as usize > self.reach_tol_m.len() {
-                return Err(PpoError::Config {
-                    field: field(),
-                    problem: format!(
-                        "{}={} from stage {}, which does not exist: the curriculum has stages 0..={}",
-                        r.term,
-                        r.value,
-                        r.from_stage,
-                        self.reach_tol_m.len()
-                    ),
-                });
-            }
-            let mut spec = scenario.reward;
-            spec.set(&r.term, &r.value)
-                .map_err(|problem| PpoError::Config {
-                    field: field(),
-                    problem,
-                })?;
-        }
-        if !(self.advance_success > 0.0 && self.advance_success <= 1.0) {
-            return Err(PpoError::Config {
-                field: "curriculum.advance_success".into(),
-                problem: "must be in (0, 1]".into(),
-            });
-        }
-        Ok(())
-    }
-
-    /// That stage `k`, which `field` starts at, is one of the curriculum's (0 to the
-    /// scenario's own final stage).
-    fn check_stage(&self, field: &str, k: u32) -> Result<(), PpoError> {
-        if k as usize > self.reach_tol_m.len() {
-            return Err(PpoError::Config {
-                field: field.into(),
-                problem: format!(
-                    "stage {k} does not exist: the curriculum has stages 0..={}",
-                    self.reach_tol_m.len()
-                ),
-            });
-        }
-        Ok(())
-    }
-
-    /// Whether the swing term counts at stage `stage`.
-    pub fn swing_term(&self, stage: usize) -> bool {
-        self.swing_from_stage.is_none_or(|k| stage >= k as usize)
-    }
-
-    /// The reward terms that hold at stage `stage`, in the order given (a later one of the
-    /// same term wins).
-    pub fn reward_terms(&self, stage: usize) -> Vec<(String, String)> {
-        self.stage_reward
-            .iter()
-            .filter(|r| r.from_stage as usize <= stage)
-            .map(|r| (r.term.clone(), r.value.clone()))
-            .collect()
-    }
-
-    /// The obstacle height scale at stage `stage` (1 after the last, or without scales).
-    pub fn obstacle_scale(&self, stage: usize) -> f64 {
-        self.obstacle_scale
-            .as_ref()
-            .and_then(|s| s.get(stage).copied())
-            .unwrap_or(1.0)
-    }
-
-    /// Targets drawn per episode at stage `stage` (1 before `near_targets` starts, or
-    /// without it).
-    pub fn target_draws(&self, stage: usize) -> u32 {
-        self.near_targets
-            .filter(|n| stage >= n.from_stage as usize)
-            .map_or(1, |n| n.draws)
-    }
-
-    /// The episode shares of the scenes at stage `stage` (none: uniform).
-    pub fn scene_weights(&self, stage: usize) -> Option<&[f64]> {
-        self.scene_weights
-            .as_ref()
-            .filter(|w| stage >= w.from_stage as usize)
-            .map(|w| w.weights.as_slice())
-    }
-
-    /// The cap on the log std at stage `stage`: the one of the latest `log_std_cap` entry
-    /// that has started (a later one in the list wins at the same stage), none before any.
-    pub fn log_std_cap(&self, stage: usize) -> Option<&[f64]> {
-        self.log_std_cap
-            .iter()
-            .filter(|c| c.from_stage as usize <= stage)
-            .max_by_key(|c| c.from_stage)
-            .map(|c| c.max.as_slice())
-    }
-
-    /// The largest obstacle offset of an episode (m; 0 without one).
-    pub fn obstacle_shift(&self) -> f64 {
-        self.obstacle_shift_m.unwrap_or(0.0)
-    }
-
-    /// The reach tolerance of stage `stage` (after the last, `final_reach_tol_m` or the
-    /// scenario's own).
-    pub fn tol(&self, stage: usize, scenario: &Scenario) -> f64 {
-        self.reach_tol_m
-            .get(stage)
-            .copied()
-            .or(self.final_reach_tol_m)
-            .unwrap_or(scenario.limits.reach_tol_m)
-    }
-}
-
-/// What a checkpoint records about the crane environment it was trained on.
-pub fn env_info(scenario: &Scenario, layout: ObsLayout) -> toml::Table {
-    let mut t = toml::Table::new();
-    t.insert("scenario".into(), scenario.name.clone().into());
-    t.insert(
-        "source".into(),
-        scenario.source.display().to_string().into(),
-    );
-    t.insert("layout".into(), layout.name().into());
-    t.insert("task".into(), scenario.task.name().into());
-    for (k, v) in reward_info(&scenario.reward) {
-        t.insert(k.into(), v);
-    }
-    let l = &scenario.limits;
-    t.insert("max_steps".into(), i64::from(l.max_steps).into());
-    t.insert("theta_thr_deg".into(), l.theta_thr_deg.into());
-    t.insert("reach_tol_m".into(), l.reach_tol_m.into());
-    t.insert("control_period_s".into(), l.control_period_s.into());
-    t.insert("max_tip_step_m".into(), l.max_tip_step_m.into());
-    t
-}
-
-/// The reward terms as [`env_info`] records them, by `[reward]` key.
-pub(crate) fn reward_info(r: &RewardSpec) -> [(&'static str, toml::Value); 7] {
-    [
-        ("p1", r.p1.into()),
-        ("p2", r.p2.into()),
-        ("p3", r.p3.into()),
-        ("p4", r.p4.into()),
-        ("p5", r.p5.into()),
-        ("p4_on_swing_limit", r.p4_on_swing_limit.into()),
-        ("p4_on_side_pull", r.p4_on_side_pull.into()),
-    ]
-}
-
-/// The `task` that [`mix_info`] records for a mix of loading and unloading scenarios.
-pub const MIXED_TASK: &str = "mixed";
-
-/// [`env_info`] of a scenario mix: the first scenario's, with the names and files of all
-/// of them (`scenarios`, `sources`) when there are several, and `task` = [`MIXED_TASK`]
-/// when they are not all of one task kind.
-pub fn mix_info(scenarios: &[Arc<Scenario>], layout: ObsLayout) -> toml::Table {
-    let Some(first) = scenarios.first() else {
-        return toml::Table::new();
-    };
-    let mut t = env_info(first, layout);
-    if scenarios.len() > 1 {
-        let names = scenarios.iter().map(|s| toml::Value::from(s.name.clone()));
-        let files = scenarios
-            .iter()
-            .map(|s| toml::Value::from(s.source.display().to_string()));
-        t.insert("scenarios".into(), toml::Value::Array(names.collect()));
-        t.insert("sources".into(), toml::Value::Array(files.collect()));
-        if scenarios.iter().any(|s| s.task != first.task) {
-            t.insert("task".into(), MIXED_TASK.into());
+    /// The training scenes' names (one or several).
+    pub fn scene_names(&self) -> Vec<String> {
+        if self.scenarios.is_empty() {
+            vec![self.scenario.clone()]
+        } else {
+            self.scenarios.clone()
         }
     }
-    t
 }
 
 /// A trained policy as a `crane_core::Controller`: each control step it reads the

@@ -5,8 +5,10 @@
 //! normalisation saved with the weights, and checkpoints.
 //!
 //! # Use
-//! - Train: [`Trainer`] over any [`PpoEnv`] ([`CraneEnv`] for the crane, [`PointMass`] as a
-//!   toy); [`cli`] is the `train-ppo` command line.
+//! - Train: [`train()`] runs a [`Recipe`] (a typed TOML file: scenes, layout, PPO settings,
+//!   reward terms, curriculum) with a seed; `train-ppo --recipe FILE --seed S --out DIR` is
+//!   its command line. [`Trainer`] is the PPO loop over any [`PpoEnv`] ([`CraneEnv`] for
+//!   the crane, [`PointMass`] as a toy).
 //! - Act: [`PpoController::load`] reads a checkpoint and implements
 //!   `crane_core::Controller` (the deterministic mean action as a boom-tip increment).
 //!
@@ -28,23 +30,12 @@
 //! - Every draw comes from a generator per purpose and environment seeded from
 //!   `PpoConfig::seed`; the environments' threads share nothing, so a run is the same
 //!   bit for bit whatever `threads` is (tested).
-//! - Training on the crane uses a reach-tolerance [`Curriculum`] and a smaller initial
-//!   action noise, read from the scenario's `[planners.ppo]` table; see below.
-//!
-//! # Speed (measured on the shared 2-core machine, other builds and tests running)
-//! A whole 1M-step run on `loading_free` (the E6 recipe below, paper layout, 8 envs,
-//! dev profile: dependencies at opt-level 3, this crate at 1) took 297 s with
-//! `threads = 2`, 3,370 steps/s (rollouts 103 s, updates 193 s), and 364 s with
-//! `threads = 1`, 2,750 steps/s: the learning curves of the two runs are identical,
-//! byte for byte. Early training is slower per step than late training (a payload
-//! dragged on the ground costs the physics more): the first 61k steps ran at
-//! 1,360 (1 thread) and 1,570 (2 threads) steps/s with the machine's load average near 1.7.
-//! The update (10 epochs of 32 minibatches of 64 per 2,048 steps, burn with autodiff)
-//! costs about 1.3 ms per minibatch here, two thirds of the wall time.
-#![doc = include_str!("../REWARD.md")]
+//! - Training on the crane uses a reach-tolerance [`Curriculum`] of the recipe, whose
+//!   stages may also scale the obstacles, change reward terms, cap the exploration noise,
+//!   draw targets near obstacles and weight the scenes. The experiments behind the
+//!   committed recipes are in `docs/experiments.md`; training speed in `docs/benchmarks.md`.
 
 pub mod checkpoint;
-pub mod cli;
 pub mod config;
 pub mod crane;
 pub mod curve;
@@ -53,28 +44,41 @@ pub mod loss;
 pub mod model;
 pub mod norm;
 pub mod policy;
+pub mod recipe;
 pub mod select;
+pub mod train;
 pub mod trainer;
 
 use std::path::PathBuf;
 
-pub use checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
+pub use checkpoint::{
+    Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress, Provenance,
+};
 pub use config::PpoConfig;
 pub use crane::{
-    CraneEnv, Curriculum, MIXED_TASK, NearTargets, ObsLayout, PpoController, PpoScenarioConfig,
-    SHIFT_CLEARANCE_M, SceneWeights, StageLogStd, StageReward, env_info, mix_info, mix_len,
-    near_target_seed,
+    CraneEnv, EnvInfo, ObsLayout, PpoController, SHIFT_CLEARANCE_M, TIP_ACTION_DIM, TrainedTask,
+    mix_len, near_target_seed,
 };
 pub use curve::{CurveRow, LearningCurve};
 pub use env::{EnvStep, PointMass, PpoEnv};
 pub use model::{ActorCritic, FastNet};
 pub use norm::{RewardScaler, RunningNorm};
 pub use policy::Policy;
+pub use recipe::{Curriculum, LoadedRecipe, PpoSettings, Recipe, RewardOverrides, Stage};
+pub use train::{RunOptions, RunRecord, RunSummary, TrainEvent, train};
 pub use trainer::{EpisodeStats, IterationStats, Minibatch, Trainer, UpdateStats};
 
 /// Everything that can go wrong in this crate.
 #[derive(Debug, thiserror::Error)]
 pub enum PpoError {
+    /// A recipe file cannot be read as one, or a field of it is invalid.
+    #[error("recipe {}: {problem}", file.display())]
+    Recipe {
+        /// The recipe file.
+        file: PathBuf,
+        /// What is wrong, naming the field.
+        problem: String,
+    },
     /// A configuration value is invalid.
     #[error("config field `{field}`: {problem}")]
     Config {

@@ -7,7 +7,9 @@ use std::path::Path;
 use burn::tensor::Device;
 
 use crate::PpoError;
-use crate::checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
+use crate::checkpoint::{
+    Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress, Provenance,
+};
 use crate::config::PpoConfig;
 use crate::model::{ActorCritic, FastNet};
 use crate::norm::RunningNorm;
@@ -20,7 +22,7 @@ pub struct Policy {
     obs_norm: RunningNorm,
     layout: LayoutInfo,
     config: PpoConfig,
-    env: toml::Table,
+    provenance: Provenance,
     scratch: Vec<f32>,
 }
 
@@ -31,7 +33,7 @@ impl Policy {
         obs_norm: RunningNorm,
         layout: LayoutInfo,
         config: PpoConfig,
-        env: toml::Table,
+        provenance: Provenance,
     ) -> Policy {
         let fast = FastNet::new(&net);
         Policy {
@@ -40,7 +42,7 @@ impl Policy {
             obs_norm,
             layout,
             config,
-            env,
+            provenance,
             scratch: Vec::new(),
         }
     }
@@ -62,7 +64,8 @@ impl Policy {
         let device = Device::flex();
         let weights = ckpt.averaged.unwrap_or(ckpt.weights);
         let net = ActorCritic::from_bytes(m.layout.len, m.act_dim, &m.config, weights, &device)?;
-        Ok(Policy::new(net, m.obs_norm, m.layout, m.config, m.env))
+        let provenance = m.provenance();
+        Ok(Policy::new(net, m.obs_norm, m.layout, m.config, provenance))
     }
 
     /// A checkpoint holding only this policy (no optimiser state; the network it acts with
@@ -77,7 +80,8 @@ impl Policy {
                 obs_norm: self.obs_norm.clone(),
                 reward_scaler: None,
                 progress,
-                env: self.env.clone(),
+                env: self.provenance.env.clone(),
+                recipe: self.provenance.recipe.clone(),
             },
             weights: self.net.clone().to_bytes()?,
             optimizer: None,
@@ -95,9 +99,9 @@ impl Policy {
         &self.config
     }
 
-    /// The training environment's description from the checkpoint.
-    pub fn env_info(&self) -> &toml::Table {
-        &self.env
+    /// How the policy was trained (environment and recipe), from its checkpoint.
+    pub fn provenance(&self) -> &Provenance {
+        &self.provenance
     }
 
     /// The observation normaliser.

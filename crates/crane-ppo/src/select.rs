@@ -4,7 +4,7 @@
 //! checkpoint becomes the model.
 //!
 //! Why: the deterministic policy's success varies a lot from checkpoint to checkpoint of
-//! one run (`REWARD.md`: 50-100 % between 500k and 1M steps), while the training
+//! one run (docs/experiments.md: 50-100 % between 500k and 1M steps), while the training
 //! statistics, taken with exploration noise and at the curriculum's tolerance, do not
 //! show it. Keeping the final policy would pick a point of that oscillation at random.
 

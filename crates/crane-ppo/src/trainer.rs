@@ -20,7 +20,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::PpoError;
-use crate::checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress};
+use crate::checkpoint::{
+    Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress, Provenance,
+};
 use crate::config::PpoConfig;
 use crate::env::{EnvStep, PpoEnv};
 use crate::loss::{GaeInput, clip_grad_norm, gae, ppo_loss};
@@ -182,7 +184,7 @@ const STREAM_EPISODES: u64 = 1_000_000;
 pub struct Trainer<E: PpoEnv> {
     cfg: PpoConfig,
     layout: LayoutInfo,
-    env_info: toml::Table,
+    provenance: Provenance,
     slots: Vec<Slot<E>>,
     device: Device,
     model: ActorCritic,
@@ -208,13 +210,13 @@ pub struct Trainer<E: PpoEnv> {
 
 impl<E: PpoEnv> Trainer<E> {
     /// A run of `cfg` over `envs` (exactly `cfg.n_envs` of them, all of the same shape),
-    /// whose observations follow `layout`. `env_info` describes the environment for the
-    /// checkpoints (scenario, reward parameters); it is stored, not interpreted.
+    /// whose observations follow `layout`. `provenance` describes the environment and the
+    /// recipe for the checkpoints; it is stored, not interpreted.
     pub fn new(
         cfg: PpoConfig,
         envs: Vec<E>,
         layout: LayoutInfo,
-        env_info: toml::Table,
+        provenance: Provenance,
     ) -> Result<Trainer<E>, PpoError> {
         cfg.validate()?;
         let (obs_dim, act_dim) = check_envs(&cfg, &envs, &layout)?;
@@ -234,7 +236,7 @@ impl<E: PpoEnv> Trainer<E> {
             .then(|| RewardScaler::new(cfg.n_envs, cfg.gamma, cfg.clip_obs));
         let progress = Progress::default();
         Ok(Self::assemble(
-            cfg, layout, env_info, envs, device, model, None, optim, obs_norm, rew, progress,
+            cfg, layout, provenance, envs, device, model, None, optim, obs_norm, rew, progress,
         ))
     }
 
@@ -250,6 +252,7 @@ impl<E: PpoEnv> Trainer<E> {
         } = ckpt;
         let cfg = meta.config.clone();
         cfg.validate()?;
+        let provenance = meta.provenance();
         let (obs_dim, act_dim) = check_envs(&cfg, &envs, &meta.layout)?;
         if obs_dim != meta.obs_norm.dim() || act_dim != meta.act_dim {
             return Err(PpoError::Checkpoint(format!(
@@ -289,7 +292,7 @@ impl<E: PpoEnv> Trainer<E> {
         Ok(Self::assemble(
             cfg,
             meta.layout,
-            meta.env,
+            provenance,
             envs,
             device,
             model,
@@ -305,7 +308,7 @@ impl<E: PpoEnv> Trainer<E> {
     fn assemble(
         cfg: PpoConfig,
         layout: LayoutInfo,
-        env_info: toml::Table,
+        provenance: Provenance,
         envs: Vec<E>,
         device: Device,
         model: ActorCritic,
@@ -348,7 +351,7 @@ impl<E: PpoEnv> Trainer<E> {
         let len = cfg.n_steps;
         Trainer {
             layout,
-            env_info,
+            provenance,
             slots,
             device,
             model,
@@ -792,7 +795,7 @@ impl<E: PpoEnv> Trainer<E> {
             self.obs_norm.clone(),
             self.layout.clone(),
             self.cfg.clone(),
-            self.env_info.clone(),
+            self.provenance.clone(),
         )
     }
 
@@ -813,7 +816,8 @@ impl<E: PpoEnv> Trainer<E> {
                 obs_norm: self.obs_norm.clone(),
                 reward_scaler: self.rew.clone(),
                 progress: self.progress.clone(),
-                env: self.env_info.clone(),
+                env: self.provenance.env.clone(),
+                recipe: self.provenance.recipe.clone(),
             },
             weights,
             optimizer: Some(optimizer),

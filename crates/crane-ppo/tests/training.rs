@@ -8,7 +8,7 @@ use std::sync::Arc;
 use crane_core::{Action, Controller, Outcome, Scenario, Task};
 use crane_ppo::{
     Checkpoint, CraneEnv, LayoutInfo, ObsLayout, PointMass, Policy, PpoConfig, PpoController,
-    PpoEnv, PpoError, Trainer, env_info,
+    PpoEnv, PpoError, Provenance, Recipe, RunOptions, TrainedTask, Trainer, train,
 };
 
 fn tmp(name: &str) -> PathBuf {
@@ -38,7 +38,7 @@ fn toy_config(seed: u64, threads: usize) -> PpoConfig {
 
 fn toy_trainer(cfg: PpoConfig) -> Trainer<PointMass> {
     let envs = vec![PointMass::default(); cfg.n_envs];
-    Trainer::new(cfg, envs, point_layout(), toml::Table::new()).unwrap()
+    Trainer::new(cfg, envs, point_layout(), Provenance::default()).unwrap()
 }
 
 /// Deterministic success rate of `policy` on 100 seeded point-mass episodes.
@@ -250,13 +250,13 @@ fn the_policy_acts_with_the_moving_average_of_the_weights() {
     without.averaged = None;
     let mut weights = Policy::from_checkpoint(without).unwrap();
     assert_ne!(bits(&a), bits(&weights.act(&obs).unwrap()));
-    // A checkpoint keeps both: version 2, the policy acts as the average, and a resumed
+    // A checkpoint keeps both: the policy acts as the average, and a resumed
     // run continues the average from where it was.
     let dir = tmp("average");
     let path = dir.join("m.ppo");
     t.checkpoint().unwrap().save(&path).unwrap();
     let ckpt = Checkpoint::load(&path).unwrap();
-    assert_eq!(ckpt.meta.format_version, 2);
+    assert_eq!(ckpt.meta.format_version, crane_ppo::FORMAT_VERSION);
     assert!(ckpt.averaged.is_some() && ckpt.optimizer.is_some());
     let b = Policy::load(&path, Some(&point_layout()))
         .unwrap()
@@ -383,7 +383,13 @@ fn the_crane_env_and_controller_work_together() {
         cfg,
         envs,
         ObsLayout::Paper.info(&s),
-        env_info(&s, ObsLayout::Paper),
+        Provenance {
+            env: Some(crane_ppo::EnvInfo::of_mix(
+                std::slice::from_ref(&s),
+                ObsLayout::Paper,
+            )),
+            recipe: None,
+        },
     )
     .unwrap();
     t.iterate(64).unwrap();
@@ -411,81 +417,18 @@ fn the_crane_env_and_controller_work_together() {
     assert_eq!(c.stats().decisions, 2);
     assert_eq!(c.stats().fallbacks, 0);
     // The checkpoint's env description names the scenario and the reward.
-    let info = c.policy().env_info();
-    assert_eq!(
-        info.get("scenario").and_then(|v| v.as_str()),
-        Some("loading_free")
-    );
-    assert!(info.contains_key("p5"));
-    assert_eq!(
-        info.get("p4_on_swing_limit").and_then(toml::Value::as_bool),
-        Some(s.reward.p4_on_swing_limit)
-    );
-    assert_eq!(
-        info.get("p4_on_side_pull").and_then(toml::Value::as_bool),
-        Some(s.reward.p4_on_side_pull)
-    );
-    assert_eq!(info.get("task").and_then(|v| v.as_str()), Some("loading"));
+    let info = c.policy().provenance().env.clone().unwrap();
+    assert_eq!(info.scenario, "loading_free");
+    assert_eq!(info.p5, s.reward.p5);
+    assert_eq!(info.p4_on_swing_limit, s.reward.p4_on_swing_limit);
+    assert_eq!(info.p4_on_side_pull, s.reward.p4_on_side_pull);
+    assert_eq!(info.task, Some(TrainedTask::Loading));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `[planners.ppo.curriculum]` is read and checked, and a stage's tolerance applies from
-/// the next episode on.
+/// A curriculum stage's reach tolerance applies from the next episode on.
 #[test]
-fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
-    use crane_ppo::{Curriculum, PpoScenarioConfig};
-    let mut s = Scenario::by_name("loading_free").unwrap();
-    // The shipped training scene carries the chosen curriculum; without the table none.
-    assert!(
-        PpoScenarioConfig::from_scenario(&s)
-            .unwrap()
-            .curriculum
-            .is_some()
-    );
-    s.planners.remove("ppo");
-    assert_eq!(
-        PpoScenarioConfig::from_scenario(&s).unwrap().curriculum,
-        None
-    );
-    let table: toml::Table =
-        "init_log_std = -1.0\nanneal_lr = true\ngamma = 0.995\n[curriculum]\nreach_tol_m = [2.0, 1.0]\nadvance_success = 0.6\n"
-            .parse()
-            .unwrap();
-    s.planners.insert("ppo".into(), table.into());
-    let pc = PpoScenarioConfig::from_scenario(&s).unwrap();
-    assert_eq!(pc.init_log_std, Some(-1.0));
-    assert_eq!(pc.anneal_lr, Some(true));
-    assert_eq!(pc.gamma, Some(0.995));
-    let c = pc.curriculum.unwrap();
-    assert_eq!(
-        c,
-        Curriculum {
-            advance_success: 0.6,
-            ..Curriculum::over(vec![2.0, 1.0])
-        }
-    );
-    assert!(
-        c.swing_term(0),
-        "without swing_from_stage r2 counts from the start"
-    );
-    assert_eq!(c.tol(1, &s), 1.0);
-    assert_eq!(c.tol(2, &s), s.limits.reach_tol_m);
-    let rising: toml::Table = "[curriculum]\nreach_tol_m = [1.0, 2.0]\n".parse().unwrap();
-    s.planners.insert("ppo".into(), rising.into());
-    let e = PpoScenarioConfig::from_scenario(&s)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("reach_tol_m") && e.contains("decrease"), "{e}");
-    let bad_gamma: toml::Table = "gamma = 1.5\n".parse().unwrap();
-    s.planners.insert("ppo".into(), bad_gamma.into());
-    let e = PpoScenarioConfig::from_scenario(&s)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("gamma"), "{e}");
-    let typo: toml::Table = "[curriculum]\nreach_tol = [1.0]\n".parse().unwrap();
-    s.planners.insert("ppo".into(), typo.into());
-    assert!(PpoScenarioConfig::from_scenario(&s).is_err());
-
+fn a_stage_reach_tolerance_applies_at_reset() {
     let s = Arc::new(Scenario::by_name("loading_free").unwrap());
     let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
     let mut obs = [0.0f32; 10];
@@ -500,11 +443,10 @@ fn the_reach_curriculum_is_read_from_the_scenario_and_applied_at_reset() {
     assert_eq!(env.reach_tol(), 1.5);
 }
 
-/// A curriculum that switches the swing term on at a stage: while it is off the reward is
-/// exactly that of the scene with `p2 = 0`, from the next episode on, and it differs once
-/// the rope leans; a stage that does not exist is refused.
+/// The swing term switched off: while it is off the reward is exactly that of the scene
+/// with `p2 = 0`, from the next episode on, and it differs once the rope leans.
 #[test]
-fn the_swing_term_is_switched_by_the_curriculum_at_reset() {
+fn the_swing_term_can_be_switched_off_at_reset() {
     let s = Arc::new(Scenario::by_name("loading_free").unwrap());
     let mut no_p2 = (*s).clone();
     no_p2.reward.p2 = 0.0;
@@ -534,16 +476,6 @@ fn the_swing_term_is_switched_by_the_curriculum_at_reset() {
         full,
         "swing term on again = the scene's p2"
     );
-
-    let mut c = crane_ppo::Curriculum {
-        swing_from_stage: Some(1),
-        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
-    };
-    assert!(!c.swing_term(0) && c.swing_term(1) && c.swing_term(2));
-    c.validate(&s).unwrap();
-    c.swing_from_stage = Some(3);
-    let e = c.validate(&s).unwrap_err().to_string();
-    assert!(e.contains("swing_from_stage"), "{e}");
 }
 
 /// One episode (seed 3) of `unloading_tripods`: lift the column 0.36 m off the bed (its
@@ -595,30 +527,30 @@ fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
     env.set_obstacle_scale(1.0);
     assert_eq!(run(&mut env, &mut obs), full, "the scenes as given again");
 
-    let mut c = crane_ppo::Curriculum {
-        obstacle_scale: Some(vec![0.5, 0.8]),
-        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
+    let c = crane_ppo::Curriculum {
+        stages: [0.5, 0.8, 1.0]
+            .iter()
+            .zip([Some(2.0), Some(1.0), None])
+            .map(|(&obstacle_scale, tol)| crane_ppo::Stage {
+                obstacle_scale,
+                ..crane_ppo::Stage::at(tol)
+            })
+            .collect(),
+        ..crane_ppo::Curriculum::over(&[2.0, 1.0])
     };
-    c.validate(&s).unwrap();
+    c.validate(std::slice::from_ref(&s)).unwrap();
     assert_eq!(
-        [0, 1, 2, 3].map(|k| c.obstacle_scale(k)),
-        [0.5, 0.8, 1.0, 1.0],
-        "the scenario's own final stage has the obstacles as given"
+        [0, 1, 2, 3].map(|k| c.stage(k).obstacle_scale),
+        [0.5, 0.8, 1.0, 1.0]
     );
-    for bad in [vec![0.5], vec![0.5, 1.2], vec![0.0, 1.0]] {
-        c.obstacle_scale = Some(bad.clone());
-        let e = c.validate(&s).unwrap_err().to_string();
-        assert!(e.contains("obstacle_scale"), "{bad:?}: {e}");
-    }
 }
 
-/// A reward term set by the curriculum holds from the next episode on: the episode that
-/// ends on a tripod costs the stage's p4 instead of the scene's, every other step's reward
-/// stays the same, and with no terms the scene's reward is back; the curriculum's terms
-/// per stage, and its refusals (a stage that does not exist, a wrong sign, bad text).
+/// A reward term set by a curriculum stage holds from the next episode on: the episode
+/// that ends on a tripod costs the stage's p4 instead of the scene's, every other step's
+/// reward stays the same, with no terms the scene's reward is back, and a wrong sign is
+/// refused.
 #[test]
-fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
-    use crane_ppo::{Curriculum, StageReward};
+fn a_stage_reward_term_holds_from_the_next_episode() {
     let s = Arc::new(Scenario::by_name("unloading_tripods").unwrap());
     let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
     let mut obs = [0.0f32; 10];
@@ -630,8 +562,11 @@ fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
         "{end:?}"
     );
     assert_eq!(s.reward.p4, -50.0, "the scene's collision penalty");
-    env.set_stage_reward(&[("p4".into(), "-200".into())])
-        .unwrap();
+    let heavy_p4 = crane_ppo::RewardOverrides {
+        p4: Some(-200.0),
+        ..Default::default()
+    };
+    env.set_stage_reward(&heavy_p4).unwrap();
     assert_eq!(env.reward().p4, -50.0, "not before the next episode");
     let (heavy, end2) = run(&mut env, &mut obs);
     assert_eq!(env.reward().p4, -200.0);
@@ -649,195 +584,97 @@ fn a_reward_term_is_set_by_the_curriculum_from_its_stage() {
         heavy[n - 1],
         given[n - 1]
     );
-    env.set_stage_reward(&[]).unwrap();
+    env.set_stage_reward(&Default::default()).unwrap();
     assert_eq!(run(&mut env, &mut obs).0, given, "the scene's reward again");
 
-    let r: StageReward = "2:p4=-200".parse().unwrap();
-    assert_eq!((r.from_stage, &*r.term, &*r.value), (2, "p4", "-200"));
-    let mut c = Curriculum {
-        stage_reward: vec![r, "1:p5=500".parse().unwrap(), "2:p5=300".parse().unwrap()],
-        ..Curriculum::over(vec![2.0, 1.0])
+    // A term of the wrong sign is refused and the reward stays.
+    let bad = crane_ppo::RewardOverrides {
+        p4: Some(200.0),
+        ..Default::default()
     };
-    c.validate(&s).unwrap();
-    let t = |k| c.reward_terms(k);
-    assert!(t(0).is_empty());
-    assert_eq!(t(1), [("p5".to_string(), "500".to_string())]);
-    assert_eq!(
-        t(2).len(),
-        3,
-        "all terms from stage 2 on, in order: {:?}",
-        t(2)
+    assert!(env.set_stage_reward(&bad).unwrap_err().contains("p4"));
+    assert_eq!(run(&mut env, &mut obs).0, given);
+}
+
+/// A tiny recipe on `scenes` (two environments, 64-step rollouts, one epoch, no model
+/// selection unless `extra` asks for it) with the TOML `extra` appended.
+fn tiny_recipe(scenes: &[&str], steps: u64, extra: &str) -> Recipe {
+    let names: Vec<String> = scenes.iter().map(|s| format!("\"{s}\"")).collect();
+    let selection = if extra.contains("validation_episodes") {
+        ""
+    } else {
+        "validation_episodes = 0\n"
+    };
+    let text = format!(
+        "scenes = [{}]\nlayout = \"paper\"\nsteps = {steps}\ncheckpoint_every = 128\n\
+         {selection}{extra}\n[ppo]\nn_envs = 2\nn_steps = 64\nminibatch_size = 32\n\
+         n_epochs = 1\ninit_log_std = -1.0\n",
+        names.join(", ")
     );
-    for bad in ["3:p4=-200", "1:p4=200", "1:p9=1"] {
-        c.stage_reward = vec![bad.parse().unwrap()];
-        let e = c.validate(&s).unwrap_err().to_string();
-        assert!(e.contains("stage_reward"), "{bad}: {e}");
+    Recipe::from_toml(&text, Path::new("tiny.toml")).unwrap()
+}
+
+/// One curriculum stage at 2 m that ends after 64 steps, then the final stage (whose
+/// table the caller may continue).
+const ONE_STAGE: &str = "[curriculum]\nmax_stage_steps = 64\n[[curriculum.stage]]\n\
+                         reach_tol_m = 2.0\n[[curriculum.stage]]\n";
+
+fn opts(out: &Path) -> RunOptions {
+    RunOptions {
+        seed: 0,
+        out: out.to_path_buf(),
+        threads: 1,
+        resume: None,
+        stop_at: None,
+        force: false,
     }
-    for bad in ["p4=-200", "x:p4=-200", "1:p4"] {
-        let e = bad.parse::<StageReward>().unwrap_err().to_string();
-        assert!(e.contains("STAGE:TERM=VALUE"), "{bad}: {e}");
-    }
 }
 
-/// `train-ppo`'s arguments for a tiny run on `scenario` (two environments, 64-step
-/// rollouts, one epoch), then `extra`, quiet, writing to `out`.
-fn tiny_run(scenario: &str, extra: &[&str], out: &Path) -> Vec<String> {
-    let base = [
-        "train-ppo",
-        "--scenario",
-        scenario,
-        "--n-envs",
-        "2",
-        "--n-steps",
-        "64",
-        "--minibatch-size",
-        "32",
-        "--n-epochs",
-        "1",
-    ];
-    let mut argv: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
-    argv.extend(["--quiet".into(), "--out".into(), out.display().to_string()]);
-    argv
+/// Trains `recipe` quietly.
+fn run(recipe: &Recipe, o: &RunOptions) -> Result<crane_ppo::RunSummary, PpoError> {
+    train(&recipe.resolve(None)?, o, &mut |_| {})
 }
 
-/// Options of a tiny run with one curriculum stage before the scenes' own, which ends
-/// after 64 steps, and no checkpoint selection.
-const ONE_STAGE: [&str; 6] = [
-    "--validation-episodes",
-    "0",
-    "--reach-curriculum",
-    "2",
-    "--curriculum-max-stage-steps",
-    "64",
-];
-
-/// `train-ppo` with `argv` fails before training with an error that names `want`, and
-/// writes no model to `out`.
-fn assert_refused(argv: &[String], want: &str, out: &Path) {
-    use clap::Parser;
-    let e = crane_ppo::cli::run(&crane_ppo::cli::Args::try_parse_from(argv).unwrap(), None)
-        .unwrap_err();
-    assert!(e.to_string().contains(want), "{argv:?}: {e}");
-    assert!(!out.join("model.ppo").exists());
+fn run_record(out: &Path) -> crane_ppo::RunRecord {
+    toml::from_str(&std::fs::read_to_string(out.join("run.toml")).unwrap()).unwrap()
 }
 
-/// `train-ppo`'s code path end to end on a tiny run: the output files, the refusal to
-/// overwrite a model, and a resume that continues the step count and the curve.
+/// A run end to end: the output files, the reward and the recipe in the checkpoint and in
+/// run.toml, the refusal to overwrite a model, a stop before the recipe's steps, and a
+/// resume that continues the step count and the curve and refuses another recipe or seed.
 #[test]
-fn the_command_line_writes_its_outputs_and_resumes() {
-    use clap::Parser;
-    use crane_ppo::cli::{Args, run};
-    let dir = tmp("cli");
+fn a_recipe_run_writes_its_outputs_and_resumes() {
+    let dir = tmp("run");
     let out = dir.join("run");
-    let argv = tiny_run(
-        "loading_free",
-        &["--checkpoint-every", "128", "--validation-episodes", "3"],
-        &out,
+    let recipe = tiny_recipe(
+        &["loading_free"],
+        192,
+        "validation_episodes = 3\n[reward]\np5 = 321.0\np4_on_side_pull = false\n",
     );
-    let mut first = argv.clone();
-    first.extend(["--steps".into(), "128".into()]);
-    // A reward term given on the command line that is not TERM=VALUE, or has the wrong
-    // sign, is refused before training.
-    for bad in ["p5", "p3=0.5"] {
-        let mut a = first.clone();
-        a.extend(["--reward".into(), bad.into()]);
-        assert_refused(&a, "reward", &out);
-    }
-    // A swing-term stage or obstacle scales without the stages they apply to, or that do not
-    // fit them, are refused.
-    for (extra, want) in [
-        (
-            &["--curriculum-swing-from-stage", "1"][..],
-            "--reach-curriculum",
-        ),
-        (
-            &[
-                "--reach-curriculum",
-                "2",
-                "--curriculum-swing-from-stage",
-                "2",
-            ][..],
-            "swing_from_stage",
-        ),
-        (
-            &["--curriculum-obstacle-scale", "0.5"][..],
-            "--reach-curriculum",
-        ),
-        (
-            &[
-                "--reach-curriculum",
-                "2",
-                "--curriculum-obstacle-scale",
-                "0.5,0.8",
-            ][..],
-            "obstacle_scale",
-        ),
-        (
-            &["--curriculum-reward", "1:p4=-200"][..],
-            "--reach-curriculum",
-        ),
-        (
-            &[
-                "--reach-curriculum",
-                "2",
-                "--curriculum-reward",
-                "2:p4=-200",
-            ][..],
-            "stage_reward",
-        ),
-        (
-            &["--reach-curriculum", "2", "--curriculum-reward", "1:p4=200"][..],
-            "stage_reward",
-        ),
-        (
-            &["--curriculum-obstacle-shift", "1"][..],
-            "--reach-curriculum",
-        ),
-        (
-            &["--reach-curriculum", "2", "--curriculum-obstacle-shift=-1"][..],
-            "obstacle_shift_m",
-        ),
-        (
-            &["--curriculum-near-targets", "0:2"][..],
-            "--reach-curriculum",
-        ),
-        (
-            &[
-                "--reach-curriculum",
-                "2",
-                "--curriculum-near-targets",
-                "2:2",
-            ][..],
-            "near_targets",
-        ),
-        (
-            &["--reach-curriculum", "2", "--curriculum-near-targets", "2"][..],
-            "near_targets",
-        ),
-        (
-            &["--curriculum-final-tol", "0.25"][..],
-            "--reach-curriculum",
-        ),
-        (
-            &["--reach-curriculum", "2", "--curriculum-final-tol", "0.5"][..],
-            "final_reach_tol_m",
-        ),
-    ] {
-        let mut a = first.clone();
-        a.extend(extra.iter().map(|s| s.to_string()));
-        assert_refused(&a, want, &out);
-    }
-    first.extend(["--reward".into(), "p5=321,p4_on_side_pull=false".into()]);
-    let args = Args::try_parse_from(&first).unwrap();
-    assert_eq!(args.layout, ObsLayout::Paper);
-    let sum = run(&args, None).unwrap();
-    assert_eq!(sum.steps, 128);
+    // A stop beyond the recipe's steps is refused before training.
+    let e = run(
+        &recipe,
+        &RunOptions {
+            stop_at: Some(256),
+            ..opts(&out)
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("steps"), "{e}");
+    assert!(!out.join("model.ppo").exists());
+    let first = RunOptions {
+        stop_at: Some(128),
+        ..opts(&out)
+    };
+    let sum = run(&recipe, &first).unwrap();
+    assert_eq!(sum.record.steps_this_run, 128);
+    assert!(sum.record.train_steps_per_s > 0.0);
     // The checkpoint records the reward it was trained with, not the file's (loading_free
-    // has p5 = 500 and the side-pull penalty on).
-    let env = Checkpoint::load(&out.join("model.ppo")).unwrap().meta.env;
-    assert_eq!(env["p5"].as_float(), Some(321.0));
-    assert_eq!(env["p4_on_side_pull"].as_bool(), Some(false));
-    assert!(sum.steps_per_s > 0.0);
+    // has p5 = 500 and the side-pull penalty on), and the recipe.
+    let m = Checkpoint::load(&out.join("model.ppo")).unwrap();
+    let env = m.meta.env.clone().unwrap();
+    assert_eq!((env.p5, env.p4_on_side_pull), (321.0, false));
+    assert_eq!(m.meta.recipe.as_ref(), Some(&recipe));
     for f in [
         "model.ppo",
         "learning_curve.csv",
@@ -846,150 +683,77 @@ fn the_command_line_writes_its_outputs_and_resumes() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
-    let e = run(&args, None).unwrap_err().to_string();
+    let rec = run_record(&out);
+    assert_eq!((rec.seed, rec.stopped_at), (0, Some(128)));
+    let curve_128 = std::fs::read_to_string(out.join("learning_curve.csv")).unwrap();
+    assert_eq!(rec.recipe, recipe);
+    let e = run(&recipe, &first).unwrap_err().to_string();
     assert!(e.contains("already holds a model"), "{e}");
 
-    let mut resume = argv.clone();
-    resume.extend([
-        "--steps".into(),
-        "192".into(),
-        "--resume".into(),
-        out.join("checkpoints/step_128.ppo").display().to_string(),
-    ]);
-    // Resuming without the reward the run was trained with is refused.
-    let e = run(&Args::try_parse_from(&resume).unwrap(), None).unwrap_err();
-    assert!(e.to_string().contains("p5 = 321"), "{e}");
-    resume.extend(["--reward".into(), "p5=321,p4_on_side_pull=false".into()]);
-    let sum = run(&Args::try_parse_from(&resume).unwrap(), None).unwrap();
-    assert_eq!(sum.steps, 64);
+    let ckpt = out.join("checkpoints/step_128.ppo");
+    let resume = RunOptions {
+        resume: Some(ckpt.clone()),
+        ..opts(&out)
+    };
+    // Another recipe or another seed is refused.
+    let other = tiny_recipe(&["loading_free"], 192, "validation_episodes = 3\n");
+    let e = run(&other, &resume).unwrap_err().to_string();
+    assert!(e.contains("another recipe"), "{e}");
+    let e = run(
+        &recipe,
+        &RunOptions {
+            seed: 1,
+            ..resume.clone()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("seed 0"), "{e}");
+    let sum = run(&recipe, &resume).unwrap();
+    assert_eq!(sum.record.steps_this_run, 64);
     let m = Checkpoint::load(&out.join("model.ppo")).unwrap();
     assert_eq!(m.meta.progress.steps_done, 192);
+    let curve = std::fs::read_to_string(out.join("learning_curve.csv")).unwrap();
+    assert!(curve.starts_with(&curve_128), "{curve_128} then {curve}");
+    assert!(curve.lines().last().unwrap().starts_with("192,"), "{curve}");
     // The model was chosen among both checkpoints on validation targets; two untrained
     // policies tie (no success), and a tie goes to the later one.
-    let run_toml: toml::Table = std::fs::read_to_string(out.join("run.toml"))
-        .unwrap()
-        .parse()
-        .unwrap();
-    let sel = run_toml["selection"].as_table().unwrap();
-    let steps: Vec<i64> = sel["candidates"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["steps"].as_integer().unwrap())
-        .collect();
+    let sel = run_record(&out).selection.unwrap();
+    let steps: Vec<u64> = sel.candidates.iter().map(|c| c.steps).collect();
     assert_eq!(steps, [128, 192]);
-    assert_eq!(sel["chosen_steps"].as_integer(), Some(192));
-    assert_eq!(sel["validation_episodes"].as_integer(), Some(3));
+    assert_eq!((sel.chosen_steps, sel.validation_episodes), (192, 3));
     // A paper-layout checkpoint is refused for an extended-layout run.
-    let mut wrong = resume.clone();
-    wrong.extend(["--layout".into(), "extended".into()]);
-    let e = run(&Args::try_parse_from(&wrong).unwrap(), None).unwrap_err();
+    let mut wrong = recipe.clone();
+    wrong.layout = ObsLayout::Extended;
+    let e = run(&wrong, &resume).unwrap_err();
     assert!(matches!(e, PpoError::LayoutMismatch { .. }), "{e}");
-    assert!(Args::try_parse_from(["train-ppo", "--scenario", "x", "--layout", "bogus"]).is_err());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A final stage below the scenes' tolerance: checked against the scene and the stages,
-/// it is the tolerance after the last listed stage, and a run that reaches that stage
-/// trains at it and records it.
+/// A final stage below the scenes' tolerance: a run that reaches that stage trains at it
+/// and records it.
 #[test]
 fn the_final_stage_can_ask_for_a_margin_below_the_scenes_tolerance() {
-    use clap::Parser;
-    use crane_ppo::Curriculum;
-    use crane_ppo::cli::{Args, run};
     let s = Scenario::by_name("unloading_free").unwrap();
     assert_eq!(s.limits.reach_tol_m, 0.3);
-    let mut c = Curriculum {
-        final_reach_tol_m: Some(0.25),
-        ..Curriculum::over(vec![2.0, 1.0])
-    };
-    c.validate(&s).unwrap();
-    assert_eq!(c.tol(1, &s), 1.0);
-    assert_eq!(c.tol(2, &s), 0.25);
-    assert_eq!(c.tol(9, &s), 0.25);
-    // A stage between the final tolerance and the scene's is allowed with it, not without.
-    c.reach_tol_m = vec![2.0, 0.28];
-    c.validate(&s).unwrap();
-    let e = Curriculum::over(vec![2.0, 0.28])
-        .validate(&s)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("decrease"), "{e}");
-    c.reach_tol_m = vec![2.0, 0.25];
-    let e = c.validate(&s).unwrap_err().to_string();
-    assert!(e.contains("decrease"), "{e}");
-    for bad in [0.0, -0.1, 0.31, f64::NAN, f64::INFINITY] {
-        c.final_reach_tol_m = Some(bad);
-        let e = c.validate(&s).unwrap_err().to_string();
-        assert!(e.contains("final_reach_tol_m"), "{bad}: {e}");
-    }
-
     let dir = tmp("final-tol");
     let out = dir.join("run");
-    let a = tiny_run(
-        "unloading_free",
-        &[
-            &["--steps", "128"][..],
-            &ONE_STAGE,
-            &["--curriculum-final-tol", "0.25"],
-        ]
-        .concat(),
-        &out,
+    let recipe = tiny_recipe(
+        &["unloading_free"],
+        128,
+        &format!("{ONE_STAGE}reach_tol_m = 0.25\n"),
     );
-    run(&Args::try_parse_from(&a).unwrap(), None).unwrap();
-    let run_toml: toml::Table = std::fs::read_to_string(out.join("run.toml"))
-        .unwrap()
-        .parse()
-        .unwrap();
-    let stages = run_toml["curriculum_stages"].as_array().unwrap();
+    run(&recipe, &opts(&out)).unwrap();
+    let stages = run_record(&out).stages;
     assert_eq!(stages.len(), 1, "{stages:?}");
-    assert_eq!(stages[0]["stage"].as_integer(), Some(1));
-    assert_eq!(stages[0]["reach_tol_m"].as_float(), Some(0.25));
-    let m = Checkpoint::load(&out.join("model.ppo")).unwrap();
-    let rec = m.meta.env["curriculum"]["final_reach_tol_m"].as_float();
-    assert_eq!(rec, Some(0.25));
+    assert_eq!((stages[0].stage, stages[0].reach_tol_m), (1, 0.25));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A cap on the log std from a stage on: the stages' caps (a later one wins), the checks
-/// and the parse, and a tiny run whose policy's std is held at the cap from that stage on,
-/// recorded in its stage row and its checkpoint; without stages the option is refused.
+/// A stage's cap on the log std: a tiny run whose policy's std is held at the cap in that
+/// stage, x and y capped and z as learned.
 #[test]
-fn a_log_std_cap_holds_the_exploration_noise_from_its_stage() {
-    use clap::Parser;
-    use crane_ppo::cli::{Args, run};
-    use crane_ppo::{Curriculum, StageLogStd};
-    let s = Scenario::by_name("unloading_free").unwrap();
-    let cap = |from_stage, max: &[f64]| StageLogStd {
-        from_stage,
-        max: max.to_vec(),
-    };
-    let inf = f64::INFINITY;
-    let mut c = Curriculum {
-        log_std_cap: vec![cap(1, &[-2.0]), cap(2, &[-3.0]), cap(2, &[-2.5, -2.5, inf])],
-        ..Curriculum::over(vec![2.0, 1.0])
-    };
-    c.validate(&s).unwrap();
-    assert_eq!(c.log_std_cap(0), None);
-    assert_eq!(c.log_std_cap(1), Some(&[-2.0][..]));
-    assert_eq!(c.log_std_cap(2), Some(&[-2.5, -2.5, inf][..]));
-    assert_eq!(c.log_std_cap(7), Some(&[-2.5, -2.5, inf][..]));
-    c.log_std_cap = vec![cap(3, &[-2.0])];
-    let e = c.validate(&s).unwrap_err().to_string();
-    assert!(e.contains("stage 3 does not exist"), "{e}");
-    for bad in [&[f64::NAN][..], &[-inf], &[-2.0, -2.0], &[]] {
-        c.log_std_cap = vec![cap(1, bad)];
-        let e = c.validate(&s).unwrap_err().to_string();
-        assert!(e.contains("log_std_cap"), "{bad:?}: {e}");
-    }
-    assert_eq!("4: -1.8".parse::<StageLogStd>().unwrap(), cap(4, &[-1.8]));
-    let axes = "4:-1.8/-1.9/inf".parse::<StageLogStd>().unwrap();
-    assert_eq!(axes, cap(4, &[-1.8, -1.9, inf]));
-    for bad in ["-1.8", "x:-1.8", "4:low", "4:-1.8/"] {
-        let e = bad.parse::<StageLogStd>().unwrap_err().to_string();
-        assert!(e.contains("STAGE:MAX"), "{bad}: {e}");
-    }
-
+fn a_log_std_cap_holds_the_exploration_noise_in_its_stage() {
     let dir = tmp("log-std-cap");
     let std_of = |out: &Path| {
         let p =
@@ -997,46 +761,29 @@ fn a_log_std_cap_holds_the_exploration_noise_from_its_stage() {
                 .unwrap();
         crane_ppo::model::FastNet::new(p.network()).log_std
     };
-    let stage = [&["--steps", "256"][..], &ONE_STAGE].concat();
     let free = dir.join("free");
     run(
-        &Args::try_parse_from(tiny_run("unloading_free", &stage, &free)).unwrap(),
-        None,
+        &tiny_recipe(&["unloading_free"], 256, ONE_STAGE),
+        &opts(&free),
     )
     .unwrap();
-    // The scene's initial log std is -1; a few tiny updates move it by little.
+    // The recipe's initial log std is -1; a few tiny updates move it by little.
     assert!(
         std_of(&free).iter().all(|l| *l > -1.1),
         "{:?}",
         std_of(&free)
     );
     let capped = dir.join("capped");
-    let mut extra = stage.to_vec();
-    // The x and y components capped, z as learned.
-    extra.extend(["--curriculum-log-std", "1:-2.5/-2.5/inf"]);
-    run(
-        &Args::try_parse_from(tiny_run("unloading_free", &extra, &capped)).unwrap(),
-        None,
-    )
-    .unwrap();
+    let recipe = tiny_recipe(
+        &["unloading_free"],
+        256,
+        &format!("{ONE_STAGE}log_std_cap = [-2.5, -2.5, inf]\n"),
+    );
+    run(&recipe, &opts(&capped)).unwrap();
     // Capped before each of the rollouts of stage 1; the last update moves it by little.
     let l = std_of(&capped);
     assert!(l[..2].iter().all(|l| (-2.52..=-2.48).contains(l)), "{l:?}");
     assert!(l[2] > -1.1, "{l:?}");
-    let run_toml: toml::Table = std::fs::read_to_string(capped.join("run.toml"))
-        .unwrap()
-        .parse()
-        .unwrap();
-    let stages = run_toml["curriculum_stages"].as_array().unwrap();
-    let row = stages[0]["log_std_cap"].as_array().unwrap();
-    let row: Vec<f64> = row.iter().map(|v| v.as_float().unwrap()).collect();
-    assert_eq!(row, [-2.5, -2.5, inf], "{stages:?}");
-    let m = Checkpoint::load(&capped.join("model.ppo")).unwrap();
-    let rec = &m.meta.env["curriculum"]["log_std_cap"][0]["max"][1];
-    assert_eq!(rec.as_float(), Some(-2.5), "{rec:?}");
-    let out = dir.join("refused");
-    let a = tiny_run("unloading_free", &["--curriculum-log-std", "0:-2"], &out);
-    assert_refused(&a, "--reach-curriculum", &out);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -1077,7 +824,6 @@ fn a_scenario_mix_draws_each_episode_from_its_seed() {
 /// before; the shares are read, checked and fitted to the mix before training.
 #[test]
 fn scene_weights_set_the_episode_shares_of_a_mix() {
-    use crane_ppo::{Curriculum, SceneWeights};
     let names = ["unloading_lidar", "unloading_tripods", "unloading_free"];
     let mix: Vec<Arc<Scenario>> = names
         .iter()
@@ -1118,61 +864,16 @@ fn scene_weights_set_the_episode_shares_of_a_mix() {
     let (only, _) = shares(Some(&[0.0, 3.0, 0.0]));
     assert_eq!(only, [0, 600, 0]);
 
-    let w: SceneWeights = "6:1, 1,2".parse().unwrap();
-    assert_eq!(w.from_stage, 6);
-    assert_eq!(w.weights, [1.0, 1.0, 2.0]);
-    for bad in ["1,1,2", "6:1,x,2", "x:1"] {
-        let e = bad.parse::<SceneWeights>().unwrap_err().to_string();
-        assert!(e.contains("scene_weights"), "{bad}: {e}");
-    }
-    let mut c = Curriculum {
-        scene_weights: Some(SceneWeights {
-            from_stage: 1,
-            weights: vec![1.0, 1.0, 2.0],
-        }),
-        ..Curriculum::over(vec![2.0])
-    };
-    c.validate_mix(&mix).unwrap();
-    assert_eq!(c.scene_weights(0), None);
-    assert_eq!(c.scene_weights(1), Some(&[1.0, 1.0, 2.0][..]));
-    let e = c.validate_mix(&mix[..2]).unwrap_err().to_string();
+    // Checked against the mix before training.
+    let out = tmp("scene-weights").join("run");
+    let r = tiny_recipe(
+        &["unloading_free", "unloading_lidar"],
+        64,
+        "[curriculum]\n[[curriculum.stage]]\nscene_weights = [1.0, 2.0, 3.0]\n",
+    );
+    let e = run(&r, &opts(&out)).unwrap_err().to_string();
     assert!(e.contains("3 weights for 2 scenes"), "{e}");
-    for bad in [vec![1.0, -1.0, 2.0], vec![0.0; 3], vec![1.0, f64::NAN, 1.0]] {
-        c.scene_weights.as_mut().unwrap().weights = bad.clone();
-        let e = c.validate_mix(&mix).unwrap_err().to_string();
-        assert!(e.contains("scene_weights"), "{bad:?}: {e}");
-    }
-    c.scene_weights = Some(SceneWeights {
-        from_stage: 2,
-        weights: vec![1.0; 3],
-    });
-    let e = c.validate_mix(&mix).unwrap_err().to_string();
-    assert!(e.contains("stage 2 does not exist"), "{e}");
-
-    // On the command line: without stages, or not one weight per scene, refused.
-    let dir = tmp("scene-weights");
-    let out = dir.join("run");
-    for (extra, want) in [
-        (
-            &["--curriculum-scene-weights", "0:1,2"][..],
-            "--reach-curriculum",
-        ),
-        (
-            &[
-                "--reach-curriculum",
-                "2",
-                "--curriculum-scene-weights",
-                "1:1,2,3",
-            ][..],
-            "3 weights for 2 scenes",
-        ),
-    ] {
-        let mut e = vec!["--steps", "64"];
-        e.extend(extra);
-        let a = tiny_run("unloading_free,unloading_lidar", &e, &out);
-        assert_refused(&a, want, &out);
-    }
-    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(!out.join("model.ppo").exists());
 }
 
 /// A checkpoint records the task kind it was trained for, `mixed` for a mix of both.
@@ -1181,10 +882,9 @@ fn the_environment_description_records_the_task() {
     let scene = |n: &str| Arc::new(Scenario::by_name(n).unwrap());
     let task = |names: &[&str]| {
         let mix: Vec<_> = names.iter().map(|n| scene(n)).collect();
-        let info = crane_ppo::mix_info(&mix, ObsLayout::Paper);
-        info.get("task")
-            .and_then(|v| v.as_str())
-            .map(str::to_string)
+        crane_ppo::EnvInfo::of_mix(&mix, ObsLayout::Paper)
+            .task
+            .map(|t| t.name().to_string())
     };
     assert_eq!(task(&["unloading_free"]).as_deref(), Some("unloading"));
     assert_eq!(
@@ -1202,7 +902,7 @@ fn the_environment_description_records_the_task() {
 /// the same for the same seed, the target unchanged), never within the clearance of the
 /// payload at its start or target (a bound large enough to reach them keeps those
 /// episodes as given), the crane meets the obstacles where they moved to, and 0 is the
-/// scene as given again; a negative or infinite bound is refused.
+/// scene as given again.
 #[test]
 fn the_obstacles_move_with_each_episode_under_an_obstacle_shift() {
     use crane_core::SceneKind;
@@ -1293,23 +993,11 @@ fn the_obstacles_move_with_each_episode_under_an_obstacle_shift() {
         }
     }
     assert!(kept > 0 && moved > 0, "{kept} kept, {moved} moved");
-
-    let mut c = crane_ppo::Curriculum {
-        obstacle_shift_m: Some(1.0),
-        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
-    };
-    c.validate(&s).unwrap();
-    assert_eq!(c.obstacle_shift(), 1.0);
-    for bad in [-0.5, f64::INFINITY, f64::NAN] {
-        c.obstacle_shift_m = Some(bad);
-        let e = c.validate(&s).unwrap_err().to_string();
-        assert!(e.contains("obstacle_shift_m"), "{bad}: {e}");
-    }
 }
 
 #[test]
 fn the_near_targets_stage_draws_the_target_nearest_to_an_obstacle() {
-    use crane_ppo::{NearTargets, near_target_seed};
+    use crane_ppo::near_target_seed;
     let s = Arc::new(Scenario::by_name("unloading_tripods").unwrap());
     let p = &s.payload;
     let shape = p.shape();
@@ -1357,32 +1045,5 @@ fn the_near_targets_stage_draws_the_target_nearest_to_an_obstacle() {
     let free = Arc::new(Scenario::by_name("unloading_free").unwrap());
     for seed in 0..10 {
         assert_eq!(near_target_seed(&free, seed, 3), seed);
-    }
-
-    let mut c = crane_ppo::Curriculum {
-        near_targets: Some("2:3".parse().unwrap()),
-        ..crane_ppo::Curriculum::over(vec![2.0, 1.0])
-    };
-    c.validate(&s).unwrap();
-    assert_eq!(
-        (c.target_draws(0), c.target_draws(1), c.target_draws(2)),
-        (1, 1, 3)
-    );
-    for bad in [
-        NearTargets {
-            from_stage: 3,
-            draws: 2,
-        },
-        NearTargets {
-            from_stage: 1,
-            draws: 0,
-        },
-    ] {
-        c.near_targets = Some(bad);
-        let e = c.validate(&s).unwrap_err().to_string();
-        assert!(e.contains("near_targets"), "{bad:?}: {e}");
-    }
-    for bad in ["4", "a:2", "1:-1"] {
-        assert!(bad.parse::<NearTargets>().is_err(), "{bad}");
     }
 }

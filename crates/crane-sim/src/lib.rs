@@ -16,11 +16,11 @@
 //!   lift-off) ends the episode as `Collision { with }`.
 //!
 //! # Solver settings, as measured
-//! Joint type: impulse joints. The trial build of this stack (shared/STACK.md) measured a
-//! multibody chain at 150-2,100 us per physics step against 12-83 us for impulse joints,
-//! a 20-link multibody chain blowing up when dragged over a box, and a multibody rope
-//! hanging from a kinematic body not swinging when that body moves; impulse joints to
-//! the kinematic tip swing as a pendulum should (test `free_swing_*`).
+//! Joint type: impulse joints. A multibody chain costs 150-2,100 us per physics step
+//! against 12-83 us for impulse joints, a 20-link multibody chain blows up when dragged
+//! over a box, and a multibody rope hanging from a kinematic body does not swing when
+//! that body moves (measurements in shared/STACK.md); impulse joints to the kinematic
+//! tip swing as a pendulum should (test `free_swing_*`).
 //!
 //! Solver settings: `cargo bench -p crane-sim --bench env_step -- --sweep` measures the
 //! peak rope stretch while the lifted payload is slewed at 1 m/s^2 to 1 m/s and stopped

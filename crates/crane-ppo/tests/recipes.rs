@@ -1,0 +1,193 @@
+//! The committed recipes reproduce the committed models: every run under `results/models`
+//! names its recipe and seed; the recipe resolves to the run's PPO configuration, reward
+//! terms, scenes and curriculum as its `run.toml` records them, and a short prefix of the
+//! recipe's run writes the same learning-curve rows, byte for byte.
+
+use std::path::{Path, PathBuf};
+
+use crane_ppo::{Recipe, RunOptions, train};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Every committed run: (run directory, recipe file, seed), the recipe named after the
+/// model (`model1_seed2/unloading` -> `recipes/model1_unloading.toml`).
+fn committed_runs() -> Vec<(PathBuf, PathBuf, u64)> {
+    let models = root().join("results/models");
+    let mut runs = Vec::new();
+    for model in std::fs::read_dir(&models).unwrap().flatten() {
+        if !model.path().is_dir() {
+            continue;
+        }
+        let name = model.file_name().to_string_lossy().into_owned();
+        let base = name.split("_seed").next().unwrap().to_string();
+        for task in ["loading", "unloading"] {
+            let dir = model.path().join(task);
+            if dir.join("run.toml").is_file() {
+                let recipe = root().join(format!("recipes/{base}_{task}.toml"));
+                let seed = run_toml(&dir)["config"]["seed"].as_integer().unwrap();
+                runs.push((dir, recipe, seed as u64));
+            }
+        }
+    }
+    runs.sort();
+    runs
+}
+
+fn run_toml(dir: &Path) -> toml::Table {
+    std::fs::read_to_string(dir.join("run.toml"))
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn every_committed_run_has_its_recipe_and_they_resolve_to_its_settings() {
+    let runs = committed_runs();
+    assert_eq!(runs.len(), 16, "{runs:?}");
+    for (dir, file, seed) in &runs {
+        let what = dir.display().to_string();
+        let loaded = Recipe::load(file).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let old = run_toml(dir);
+        // The PPO configuration, but the thread count.
+        let mut want: toml::Table = old["config"].as_table().unwrap().clone();
+        want.remove("threads");
+        let mut got = toml::Table::try_from(loaded.recipe.ppo.config(*seed, 1)).unwrap();
+        got.remove("threads");
+        assert_eq!(got, want, "{what}: config");
+        // The scenes, in order, and the reward the first one trained with.
+        let env = old["env"].as_table().unwrap();
+        let scenes: Vec<String> = match env.get("scenarios") {
+            Some(a) => a
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_str().unwrap().into())
+                .collect(),
+            None => vec![env["scenario"].as_str().unwrap().into()],
+        };
+        let names: Vec<String> = loaded.scenes.iter().map(|s| s.name.clone()).collect();
+        assert_eq!(names, scenes, "{what}: scenes");
+        assert_eq!(
+            env["layout"].as_str(),
+            Some(loaded.recipe.layout.name()),
+            "{what}"
+        );
+        let r = &loaded.scenes[0].reward;
+        for (term, v) in [
+            ("p1", r.p1),
+            ("p2", r.p2),
+            ("p3", r.p3),
+            ("p4", r.p4),
+            ("p5", r.p5),
+        ] {
+            assert_eq!(env[term].as_float(), Some(v), "{what}: {term}");
+        }
+        assert_eq!(
+            env["p4_on_swing_limit"].as_bool(),
+            Some(r.p4_on_swing_limit)
+        );
+        assert_eq!(env["p4_on_side_pull"].as_bool(), Some(r.p4_on_side_pull));
+        // Model selection.
+        let sel = old["selection"].as_table().unwrap();
+        let episodes = sel["validation_episodes"].as_integer().unwrap();
+        assert_eq!(
+            i64::from(loaded.recipe.validation_episodes),
+            episodes,
+            "{what}"
+        );
+        assert_eq!(loaded.recipe.steps, 1_000_000, "{what}");
+        assert_eq!(loaded.recipe.checkpoint_every, 50_000, "{what}");
+        // The curriculum, stage by stage, from the run's own record of it.
+        let c = loaded.recipe.curriculum.as_ref().unwrap();
+        let oc = old["curriculum"].as_table().unwrap();
+        let float = |v: &toml::Value| v.as_float().unwrap();
+        let tols: Vec<f64> = oc["reach_tol_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(float)
+            .collect();
+        assert_eq!(c.stages.len(), tols.len() + 1, "{what}: stages");
+        assert_eq!(c.advance_success, float(&oc["advance_success"]), "{what}");
+        assert_eq!(
+            i64::from(c.min_episodes),
+            oc["min_episodes"].as_integer().unwrap()
+        );
+        assert_eq!(
+            c.max_stage_steps.is_some(),
+            oc.contains_key("max_stage_steps")
+        );
+        for (k, st) in c.stages.iter().enumerate() {
+            let at = format!("{what}: stage {k}");
+            assert_eq!(st.reach_tol_m, tols.get(k).copied(), "{at}");
+            let scale = oc
+                .get("obstacle_scale")
+                .and_then(|s| s.as_array().unwrap().get(k).map(float))
+                .unwrap_or(1.0);
+            assert_eq!(st.obstacle_scale, scale, "{at}: obstacle_scale");
+            let from = |t: &toml::Value| t["from_stage"].as_integer().unwrap() as usize;
+            let p4 = oc.get("stage_reward").and_then(|rs| {
+                let r = rs.as_array().unwrap().iter().rfind(|r| from(r) <= k)?;
+                assert_eq!(r["term"].as_str(), Some("p4"), "{at}");
+                Some(r["value"].as_str().unwrap().parse::<f64>().unwrap())
+            });
+            assert_eq!(st.reward.p4, p4, "{at}: reward");
+            let cap = oc.get("log_std_cap").and_then(|cs| {
+                let c = cs.as_array().unwrap().iter().rfind(|c| from(c) <= k)?;
+                Some(
+                    c["max"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(float)
+                        .collect::<Vec<_>>(),
+                )
+            });
+            assert_eq!(st.log_std_cap, cap, "{at}: log_std_cap");
+            let draws = oc
+                .get("near_targets")
+                .filter(|n| from(n) <= k)
+                .map_or(1, |n| n["draws"].as_integer().unwrap() as u32);
+            assert_eq!(st.target_draws, draws, "{at}: target_draws");
+            for legacy in [
+                "scene_weights",
+                "final_reach_tol_m",
+                "swing_from_stage",
+                "obstacle_shift_m",
+            ] {
+                assert!(!oc.contains_key(legacy), "{at}: {legacy}");
+            }
+        }
+    }
+}
+
+/// Two rollouts of every committed run (the first with the initial weights, the second
+/// after one update): the same rows as its committed learning curve.
+#[test]
+fn a_prefix_of_every_recipe_run_writes_its_committed_learning_curve() {
+    const ROWS: usize = 2;
+    let tmp = std::env::temp_dir().join(format!("crane-recipes-{}", std::process::id()));
+    for (i, (dir, file, seed)) in committed_runs().iter().enumerate() {
+        let mut loaded = Recipe::load(file).unwrap();
+        // No model selection: it does not change the curve.
+        loaded.recipe.validation_episodes = 0;
+        let out = tmp.join(i.to_string());
+        let opts = RunOptions {
+            seed: *seed,
+            out: out.clone(),
+            threads: 2,
+            resume: None,
+            stop_at: Some((ROWS * loaded.recipe.ppo.0.n_steps) as u64),
+            force: false,
+        };
+        train(&loaded, &opts, &mut |_| {}).unwrap();
+        let got = std::fs::read_to_string(out.join("learning_curve.csv")).unwrap();
+        let want = std::fs::read_to_string(dir.join("learning_curve.csv")).unwrap();
+        let head = |s: &str| s.lines().take(1 + ROWS).collect::<Vec<_>>().join("\n");
+        assert_eq!(head(&got), head(&want), "{}", dir.display());
+        assert_eq!(got.lines().count(), 1 + ROWS, "{got}");
+    }
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
