@@ -64,4 +64,12 @@ pub enum ScenarioError {
         /// The URDF error.
         source: CraneError,
     },
+    /// A scenario name that is neither a shipped scenario nor a path to a file.
+    #[error("unknown scenario `{name}` (shipped: {}; or give a path to a .toml file)", shipped.join(", "))]
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// The shipped scenario names.
+        shipped: Vec<String>,
+    },
 }

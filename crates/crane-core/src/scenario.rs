@@ -431,8 +431,42 @@ impl Scenario {
 
     /// Loads a shipped scenario by name (`loading_fence`).
     pub fn by_name(name: &str) -> Result<Scenario, ScenarioError> {
-        Self::load(&Self::shipped_dir().join(format!("{name}.toml")))
+        let file = Self::shipped_dir().join(format!("{name}.toml"));
+        if !file.is_file() {
+            return Err(ScenarioError::Unknown {
+                name: name.to_string(),
+                shipped: Self::shipped_names(),
+            });
+        }
+        Self::load(&file)
     }
+
+    /// The one scenario resolver of every command: `spec` is a path when it ends in
+    /// `.toml` or holds a `/`, else the name of a shipped scenario.
+    pub fn resolve(spec: &str) -> Result<Scenario, ScenarioError> {
+        if spec.ends_with(".toml") || spec.contains('/') {
+            Self::load(Path::new(spec))
+        } else {
+            Self::by_name(spec)
+        }
+    }
+
+    /// The names of the shipped scenarios (the `.toml` files of [`Self::shipped_dir`]),
+    /// sorted.
+    pub fn shipped_names() -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(Self::shipped_dir())
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.path())
+                    .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                    .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        names.sort();
+        names
+    }
+
 
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {

@@ -137,3 +137,19 @@ fn missing_file_is_an_io_error() {
     let err = Scenario::load(Path::new("/no/such/scenario.toml")).expect_err("must fail");
     assert!(err.to_string().contains("/no/such/scenario.toml"));
 }
+
+#[test]
+fn one_resolver_reads_names_and_paths_and_names_the_shipped_ones_when_lost() {
+    let by_name = Scenario::resolve("loading_fence").unwrap();
+    let path = Scenario::shipped_dir().join("loading_fence.toml");
+    let by_path = Scenario::resolve(path.to_str().unwrap()).unwrap();
+    assert_eq!(by_name.name, by_path.name);
+    let err = Scenario::resolve("loading_fense").unwrap_err();
+    assert!(matches!(err, ScenarioError::Unknown { .. }), "{err}");
+    let msg = err.to_string();
+    assert!(msg.contains("loading_fense") && msg.contains("loading_fence"), "{msg}");
+    assert!(Scenario::shipped_names().iter().any(|n| n == "unloading_free"));
+    // A path that does not exist is an I/O error naming the file, not a name lookup.
+    let err = Scenario::resolve("nowhere/x.toml").unwrap_err();
+    assert!(matches!(err, ScenarioError::Io { .. }), "{err}");
+}
