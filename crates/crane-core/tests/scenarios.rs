@@ -147,8 +147,15 @@ fn one_resolver_reads_names_and_paths_and_names_the_shipped_ones_when_lost() {
     let err = Scenario::resolve("loading_fense").unwrap_err();
     assert!(matches!(err, ScenarioError::Unknown { .. }), "{err}");
     let msg = err.to_string();
-    assert!(msg.contains("loading_fense") && msg.contains("loading_fence"), "{msg}");
-    assert!(Scenario::shipped_names().iter().any(|n| n == "unloading_free"));
+    assert!(
+        msg.contains("loading_fense") && msg.contains("loading_fence"),
+        "{msg}"
+    );
+    assert!(
+        Scenario::shipped_names()
+            .iter()
+            .any(|n| n == "unloading_free")
+    );
     // A path that does not exist is an I/O error naming the file, not a name lookup.
     let err = Scenario::resolve("nowhere/x.toml").unwrap_err();
     assert!(matches!(err, ScenarioError::Io { .. }), "{err}");
