@@ -288,8 +288,12 @@ pub fn scenarios_meta(
             let configs: serde_json::Map<String, serde_json::Value> = planners
                 .iter()
                 .map(|e| {
-                    let c = (e.build)(s).map(|p| p.config).unwrap_or_else(|why| why);
-                    (e.name.to_string(), c.into())
+                    let c = match (e.build)(s) {
+                        Ok(pair) => serde_json::to_value(&pair.config)
+                            .unwrap_or_else(|e| serde_json::json!({ "error": e.to_string() })),
+                        Err(why) => serde_json::json!({ "error": why.to_string() }),
+                    };
+                    (e.name.to_string(), c)
                 })
                 .collect();
             serde_json::json!({

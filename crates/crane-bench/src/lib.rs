@@ -4,9 +4,10 @@
 //!
 //! # Output
 //! `episodes.csv` (one row per scenario x planner x episode), `summary.csv` (one row per
-//! scenario x planner), `meta.json` (revision, versions, seeds, resolved configs,
-//! machine) and plots as PNG and SVG, all written atomically (temporary file, then
-//! rename) so a failed run never leaves a half-written file over a good one.
+//! scenario x planner), `meta.json` (revision, versions, seeds, each planner's resolved
+//! configuration as a [`registry::PlannerConfig`] object, machine) and plots as PNG and
+//! SVG, all written atomically (temporary file, then rename) so a failed run never
+//! leaves a half-written file over a good one.
 //!
 //! # Determinism
 //! Every planner sees the targets `Task::sample(scenario, Task::episode_seed(seed, e))`
@@ -21,6 +22,7 @@
 //! with no system fonts.
 
 pub mod cli;
+pub mod error;
 pub mod metrics;
 pub mod output;
 pub mod paper;
@@ -28,6 +30,7 @@ pub mod plots;
 pub mod registry;
 pub mod run;
 
+pub use error::{BenchError, BuildError, Unavailable};
 pub use metrics::{EpisodeRecord, Summary};
-pub use registry::{PlannerEntry, Registry};
+pub use registry::{PlannerConfig, PlannerEntry, Registry};
 pub use run::{RunConfig, run_scenario};

@@ -1,8 +1,127 @@
 //! The planner registry: one line per planner, a name, a description and a constructor
 //! of (optional path planner, controller) from the scenario (which carries the
-//! `[planners.<name>]` tables).
+//! `[planners.<name>]` tables), with the resolved configuration it built them from.
+
+use std::path::PathBuf;
 
 use crane_core::{Budget, Controller, PathPlanner, Scenario, TaskKind};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{BenchError, BuildError, Unavailable};
+
+/// The resolved configuration of a path planner, as `meta.json` records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PathPlannerConfig {
+    /// RRT* ([`crane_rrt::RrtStar`]) with its settings resolved for the scenario and
+    /// the harness's budget.
+    RrtStar {
+        /// The planner's settings ([`crane_rrt::RrtConfig::resolved`]).
+        rrt: crane_rrt::RrtConfig,
+        /// The search budget ([`RRT_BUDGET`]).
+        budget: Budget,
+    },
+}
+
+/// The resolved configuration of a controller, as `meta.json` records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ControllerConfig {
+    /// The swing-suppression MPC. Its reference is written beside it (the scenario's
+    /// `[planners.reference]` table), not inside it (see [`Self::from_mpc`],
+    /// [`Self::mpc`]).
+    Mpc {
+        /// `[planners.mpc]` resolved.
+        mpc: crane_mpc::MpcConfig,
+        /// `[planners.reference]` resolved.
+        reference: crane_mpc::ReferenceConfig,
+    },
+    /// The proportional tip tracker. Its reference is written beside it (see
+    /// [`Self::from_track`], [`Self::track`]).
+    Track {
+        /// `[planners.track]` resolved.
+        track: crane_mpc::TrackConfig,
+        /// `[planners.reference]` resolved.
+        reference: crane_mpc::ReferenceConfig,
+    },
+    /// A trained PPO policy.
+    Ppo {
+        /// The checkpoint file.
+        model: PathBuf,
+        /// The observation layout the policy reads.
+        layout: String,
+        /// The scenarios the policy was trained on, as its checkpoint records them.
+        trained_on: String,
+    },
+    /// A controller registered outside this crate (a test's, say): its settings as
+    /// any JSON value.
+    Custom {
+        /// What the controller is.
+        name: String,
+        /// Its settings.
+        settings: serde_json::Value,
+    },
+}
+
+impl ControllerConfig {
+    /// The record of `cfg`: its reference moves out into `reference` (the `mpc` part
+    /// keeps the default one, which is what it reads back with).
+    pub fn from_mpc(cfg: &crane_mpc::MpcConfig) -> ControllerConfig {
+        ControllerConfig::Mpc {
+            mpc: crane_mpc::MpcConfig {
+                reference: crane_mpc::ReferenceConfig::default(),
+                ..cfg.clone()
+            },
+            reference: cfg.reference.clone(),
+        }
+    }
+
+    /// The record of `cfg`: its reference moves out into `reference`.
+    pub fn from_track(cfg: &crane_mpc::TrackConfig) -> ControllerConfig {
+        ControllerConfig::Track {
+            track: crane_mpc::TrackConfig {
+                reference: crane_mpc::ReferenceConfig::default(),
+                ..cfg.clone()
+            },
+            reference: cfg.reference.clone(),
+        }
+    }
+
+    /// The MPC's configuration with its reference put back in, for [`Self::Mpc`].
+    pub fn mpc(&self) -> Option<crane_mpc::MpcConfig> {
+        match self {
+            ControllerConfig::Mpc { mpc, reference } => Some(crane_mpc::MpcConfig {
+                reference: reference.clone(),
+                ..mpc.clone()
+            }),
+            _ => None,
+        }
+    }
+
+    /// The tracker's configuration with its reference put back in, for
+    /// [`Self::Track`].
+    pub fn track(&self) -> Option<crane_mpc::TrackConfig> {
+        match self {
+            ControllerConfig::Track { track, reference } => Some(crane_mpc::TrackConfig {
+                reference: reference.clone(),
+                ..track.clone()
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// The resolved configuration of a registry entry for one scenario: what `meta.json`
+/// holds under `planner_configs.<name>`, and what a reader loads back with serde.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// The path planner's, for entries that plan a path first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path_planner: Option<PathPlannerConfig>,
+    /// The controller's.
+    pub controller: ControllerConfig,
+}
 
 /// What a registry constructor builds for one scenario.
 pub struct PlannerPair {
@@ -13,11 +132,11 @@ pub struct PlannerPair {
     /// The feedback controller run every control step.
     pub controller: Box<dyn Controller>,
     /// The resolved configuration, for `meta.json`.
-    pub config: String,
+    pub config: PlannerConfig,
 }
 
 /// A constructor: builds the planner for a scenario, or says why it cannot.
-pub type Constructor = fn(&Scenario) -> Result<PlannerPair, String>;
+pub type Constructor = fn(&Scenario) -> Result<PlannerPair, BuildError>;
 
 /// One registered planner.
 #[derive(Clone, Copy)]
@@ -29,7 +148,7 @@ pub struct PlannerEntry {
     /// The constructor.
     pub build: Constructor,
     /// Whether it can run here (e.g. its model file exists); `Err` says why not.
-    pub available: fn() -> Result<(), String>,
+    pub available: fn() -> Result<(), Unavailable>,
 }
 
 impl std::fmt::Debug for PlannerEntry {
@@ -40,7 +159,7 @@ impl std::fmt::Debug for PlannerEntry {
     }
 }
 
-fn always() -> Result<(), String> {
+fn always() -> Result<(), Unavailable> {
     Ok(())
 }
 
@@ -51,32 +170,33 @@ pub const RRT_BUDGET: Budget = Budget {
     max_iterations: 4000,
 };
 
-fn mpc(s: &Scenario) -> Result<(Box<dyn Controller>, String), String> {
-    let cfg = crane_mpc::MpcConfig::from_scenario(s).map_err(|e| e.to_string())?;
-    let desc = format!("{cfg:?}");
-    let c = crane_mpc::direct_mpc(cfg).map_err(|e| e.to_string())?;
-    Ok((Box::new(c), desc))
+fn mpc(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError> {
+    let cfg = crane_mpc::MpcConfig::from_scenario(s)?;
+    let record = ControllerConfig::from_mpc(&cfg);
+    let c = crane_mpc::direct_mpc(cfg)?;
+    Ok((Box::new(c), record))
 }
 
-fn track(s: &Scenario) -> Result<(Box<dyn Controller>, String), String> {
-    let cfg = crane_mpc::TrackConfig::from_scenario(s).map_err(|e| e.to_string())?;
-    let desc = format!("{cfg:?}");
-    let c = crane_mpc::tracker(cfg).map_err(|e| e.to_string())?;
-    Ok((Box::new(c), desc))
+fn track(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError> {
+    let cfg = crane_mpc::TrackConfig::from_scenario(s)?;
+    let record = ControllerConfig::from_track(&cfg);
+    let c = crane_mpc::tracker(cfg)?;
+    Ok((Box::new(c), record))
 }
 
-fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, String), String> {
-    let cfg = crane_rrt::RrtConfig::from_scenario(s)
-        .and_then(|c| c.resolved(s))
-        .map_err(|e| e.to_string())?;
-    let desc = format!("{cfg:?}; budget {RRT_BUDGET:?}");
-    let p = crane_rrt::RrtStar::new(cfg).map_err(|e| e.to_string())?;
-    Ok((Box::new(p), desc))
+fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, PathPlannerConfig), BuildError> {
+    let cfg = crane_rrt::RrtConfig::from_scenario(s).and_then(|c| c.resolved(s))?;
+    let record = PathPlannerConfig::RrtStar {
+        rrt: cfg.clone(),
+        budget: RRT_BUDGET,
+    };
+    let p = crane_rrt::RrtStar::new(cfg)?;
+    Ok((Box::new(p), record))
 }
 
 /// Where the trained PPO models live: `$CRANE_MODELS` if set, else the workspace's
 /// `results/models` (see [`model_path`]).
-pub fn models_dir() -> std::path::PathBuf {
+pub fn models_dir() -> PathBuf {
     match std::env::var_os("CRANE_MODELS") {
         Some(d) => d.into(),
         None => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/models"),
@@ -87,12 +207,12 @@ pub fn models_dir() -> std::path::PathBuf {
 /// for a `task` scenario: `<models>/<model>/model.ppo` when the model is one policy for
 /// both tasks, else `<models>/<model>/<task>/model.ppo` (one policy trained per task, the
 /// layout of the committed models; crates/crane-ppo/REWARD.md says why).
-pub fn model_path(model: &str, task: TaskKind) -> std::path::PathBuf {
+pub fn model_path(model: &str, task: TaskKind) -> PathBuf {
     model_path_in(&models_dir(), model, task)
 }
 
 /// [`model_path`] under the models directory `models`.
-pub fn model_path_in(models: &std::path::Path, model: &str, task: TaskKind) -> std::path::PathBuf {
+pub fn model_path_in(models: &std::path::Path, model: &str, task: TaskKind) -> PathBuf {
     let dir = models.join(model);
     let one = dir.join("model.ppo");
     if one.is_file() {
@@ -102,32 +222,27 @@ pub fn model_path_in(models: &std::path::Path, model: &str, task: TaskKind) -> s
     }
 }
 
-fn model_available(model: &str) -> Result<(), String> {
-    let missing: Vec<String> = TaskKind::ALL
+fn model_available(model: &str) -> Result<(), Unavailable> {
+    let files: Vec<PathBuf> = TaskKind::ALL
         .iter()
         .map(|&t| model_path(model, t))
         .filter(|p| !p.is_file())
-        .map(|p| p.display().to_string())
         .collect();
-    if missing.is_empty() {
+    if files.is_empty() {
         Ok(())
     } else {
-        Err(format!(
-            "no model file {} (train it with the commands in results/models/README.md, or set \
-             CRANE_MODELS)",
-            missing.join(", ")
-        ))
+        Err(Unavailable::MissingModel { files })
     }
 }
 
-fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, String> {
+fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, BuildError> {
     ppo_at(&model_path(model, s.task), s)
 }
 
 /// The PPO controller of the checkpoint at `path` for scenario `s`, refusing a policy of
 /// the other task kind or one that reads another number of values.
-fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, String> {
-    let c = crane_ppo::PpoController::load(path).map_err(|e| e.to_string())?;
+fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, BuildError> {
+    let c = crane_ppo::PpoController::load(path)?;
     let trained_on = c
         .policy()
         .env_info()
@@ -140,46 +255,56 @@ fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, String> {
         && trained != crane_ppo::MIXED_TASK
         && trained != s.task.name()
     {
-        return Err(format!(
-            "{} is a policy for {trained} scenarios; scenario `{}` is {}",
-            path.display(),
-            s.name,
-            s.task.name()
-        ));
+        return Err(BuildError::WrongTask {
+            path: path.to_path_buf(),
+            trained: trained.to_string(),
+            scenario: s.name.clone(),
+            task: s.task.name().to_string(),
+        });
     }
     let want = c.layout().len(s);
     if want != c.policy().layout().len {
-        return Err(format!(
-            "{} reads {} values of layout `{}`; scenario `{}` gives {want}",
-            path.display(),
-            c.policy().layout().len,
-            c.layout().name(),
-            s.name
-        ));
+        return Err(BuildError::WrongInputs {
+            path: path.to_path_buf(),
+            reads: c.policy().layout().len,
+            layout: c.layout().name().to_string(),
+            scenario: s.name.clone(),
+            gives: want,
+        });
     }
     Ok(PlannerPair {
         planner: None,
         budget: Budget::default(),
-        config: format!(
-            "ppo: {}, layout {}, trained on {trained_on}",
-            path.display(),
-            c.layout().name()
-        ),
+        config: PlannerConfig {
+            path_planner: None,
+            controller: ControllerConfig::Ppo {
+                model: path.to_path_buf(),
+                layout: c.layout().name().to_string(),
+                trained_on,
+            },
+        },
         controller: Box::new(c),
     })
 }
 
-/// Builds a controller and describes its resolved configuration.
-type ControllerCtor = fn(&Scenario) -> Result<(Box<dyn Controller>, String), String>;
+/// Builds a controller and its resolved configuration.
+type ControllerCtor = fn(&Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError>;
 
-fn pair(planned: bool, controller: ControllerCtor, s: &Scenario) -> Result<PlannerPair, String> {
+fn pair(
+    planned: bool,
+    controller: ControllerCtor,
+    s: &Scenario,
+) -> Result<PlannerPair, BuildError> {
     let (controller, ccfg) = controller(s)?;
     if !planned {
         return Ok(PlannerPair {
             planner: None,
             budget: Budget::default(),
             controller,
-            config: ccfg,
+            config: PlannerConfig {
+                path_planner: None,
+                controller: ccfg,
+            },
         });
     }
     let (planner, pcfg) = rrt(s)?;
@@ -187,7 +312,10 @@ fn pair(planned: bool, controller: ControllerCtor, s: &Scenario) -> Result<Plann
         planner: Some(planner),
         budget: RRT_BUDGET,
         controller,
-        config: format!("rrt: {pcfg}; controller: {ccfg}"),
+        config: PlannerConfig {
+            path_planner: Some(pcfg),
+            controller: ccfg,
+        },
     })
 }
 
@@ -302,6 +430,36 @@ impl Registry {
         self.entries.iter().find(|e| e.name == name)
     }
 
+    /// The entry called `name`, checked to run here.
+    pub fn require(&self, name: &str) -> Result<PlannerEntry, BenchError> {
+        let e = self.get(name).ok_or_else(|| BenchError::UnknownPlanner {
+            name: name.to_string(),
+            registered: self.entries.iter().map(|e| e.name.to_string()).collect(),
+        })?;
+        (e.available)().map_err(|why| BenchError::Unavailable {
+            name: name.to_string(),
+            why,
+        })?;
+        Ok(*e)
+    }
+
+    /// The entries called `names`, in that order, each checked to run here; `None`
+    /// takes every entry that can run here. An unknown or unavailable name and an
+    /// empty choice are refused.
+    pub fn select(&self, names: Option<&[String]>) -> Result<Vec<PlannerEntry>, BenchError> {
+        let chosen: Vec<PlannerEntry> = match names {
+            Some(names) => names
+                .iter()
+                .map(|n| self.require(n))
+                .collect::<Result<_, _>>()?,
+            None => self.available().into_iter().copied().collect(),
+        };
+        if chosen.is_empty() {
+            return Err(BenchError::NoPlanner);
+        }
+        Ok(chosen)
+    }
+
     /// The entries that can run here.
     pub fn available(&self) -> Vec<&PlannerEntry> {
         self.entries
@@ -335,6 +493,62 @@ mod tests {
             assert_eq!(model_path_in(&root, "m", t), root.join("m/model.ppo"));
         }
         std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    /// `loading_fence` with a non-default value in each planner table.
+    fn tuned_fence() -> Scenario {
+        let mut s = Scenario::by_name("loading_fence").unwrap();
+        s.planners = toml::from_str(
+            "[mpc]\nhorizon = 25\nw_swing = 1500.0\n[track]\ngain = 0.8\n\
+             [reference]\nmax_speed_m_s = 0.6\n[rrt]\nrange_m = 2.5\n",
+        )
+        .unwrap();
+        s
+    }
+
+    #[test]
+    fn resolved_configs_read_back_as_the_scenario_builds_them() {
+        let s = tuned_fence();
+        let mpc = crane_mpc::MpcConfig::from_scenario(&s).unwrap();
+        let track = crane_mpc::TrackConfig::from_scenario(&s).unwrap();
+        let rrt = crane_rrt::RrtConfig::from_scenario(&s)
+            .and_then(|c| c.resolved(&s))
+            .unwrap();
+        // The tables took effect, so equal configs below are not just the defaults.
+        assert_eq!((mpc.horizon, track.gain, rrt.range_m), (25, 0.8, 2.5));
+        assert_eq!(mpc.reference.max_speed_m_s, 0.6);
+        let reg = Registry::builtin();
+        let back = |name: &str| -> PlannerConfig {
+            let pair = (reg.get(name).unwrap().build)(&s).unwrap();
+            let json = serde_json::to_string(&pair.config).unwrap();
+            let read: PlannerConfig = serde_json::from_str(&json).unwrap();
+            assert_eq!(read, pair.config, "{name}: {json}");
+            read
+        };
+        let c = back("rrt-mpc");
+        assert_eq!(c.controller.mpc(), Some(mpc.clone()));
+        assert_eq!(
+            c.path_planner,
+            Some(PathPlannerConfig::RrtStar {
+                rrt: rrt.clone(),
+                budget: RRT_BUDGET
+            })
+        );
+        assert_eq!(back("direct-mpc").controller.mpc(), Some(mpc));
+        let c = back("rrt-track");
+        assert_eq!(c.controller.track(), Some(track.clone()));
+        assert!(c.path_planner.is_some());
+        let c = back("direct-track");
+        assert_eq!(c.controller.track(), Some(track));
+        assert_eq!(c.path_planner, None);
+    }
+
+    #[test]
+    fn a_record_with_an_unknown_field_is_refused() {
+        let json = r#"{"controller": {"kind": "track", "track": {"gain": 1.0, "gian": 2.0},
+                       "reference": {}}}"#;
+        let err = serde_json::from_str::<PlannerConfig>(json).unwrap_err();
+        assert!(err.to_string().contains("gian"), "{err}");
     }
 
     #[test]

@@ -9,6 +9,7 @@ use std::time::Instant;
 use crane_core::{Outcome, Scenario, Task};
 use crane_sim::{Env, EpisodeSummary, RunOptions, SimConfig, run_task};
 
+use crate::error::BuildError;
 use crate::metrics::EpisodeRecord;
 use crate::registry::{PlannerEntry, PlannerPair};
 
@@ -82,7 +83,7 @@ struct Worker<'a> {
     scenario: &'a Arc<Scenario>,
     entries: &'a [PlannerEntry],
     env: Option<Env>,
-    pairs: Vec<Option<Result<PlannerPair, String>>>,
+    pairs: Vec<Option<Result<PlannerPair, BuildError>>>,
 }
 
 impl Worker<'_> {
@@ -101,7 +102,7 @@ impl Worker<'_> {
         }
         let pair = match self.pairs[p].as_mut() {
             Some(Ok(pair)) => pair,
-            Some(Err(msg)) => return EpisodeRecord::error(ids, msg.clone()),
+            Some(Err(why)) => return EpisodeRecord::error(ids, why.to_string()),
             None => unreachable!("built above"),
         };
         let env = match &mut self.env {

@@ -3,8 +3,8 @@
 
 use std::sync::Arc;
 
-use crane_bench::registry::PlannerPair;
-use crane_bench::{PlannerEntry, RunConfig, run_scenario};
+use crane_bench::registry::{ControllerConfig, PlannerConfig, PlannerPair};
+use crane_bench::{BuildError, PlannerEntry, RunConfig, Unavailable, run_scenario};
 use crane_core::{Action, Budget, Controller, CtrlError, DVec3, Observation, Plan, Scenario, Task};
 
 /// Lifts the payload 1 m and holds: deterministic, never reaches.
@@ -42,16 +42,27 @@ impl Controller for Flaky {
     }
 }
 
-fn lift(_: &Scenario) -> Result<PlannerPair, String> {
+/// The record of a test controller's (settings-free) configuration.
+fn custom(name: &str) -> PlannerConfig {
+    PlannerConfig {
+        path_planner: None,
+        controller: ControllerConfig::Custom {
+            name: name.into(),
+            settings: serde_json::Value::Null,
+        },
+    }
+}
+
+fn lift(_: &Scenario) -> Result<PlannerPair, BuildError> {
     Ok(PlannerPair {
         planner: None,
         budget: Budget::default(),
         controller: Box::new(Lift { start: DVec3::ZERO }),
-        config: "lift 1 m".into(),
+        config: custom("lift 1 m"),
     })
 }
 
-fn flaky(_: &Scenario) -> Result<PlannerPair, String> {
+fn flaky(_: &Scenario) -> Result<PlannerPair, BuildError> {
     Ok(PlannerPair {
         planner: None,
         budget: Budget::default(),
@@ -59,11 +70,11 @@ fn flaky(_: &Scenario) -> Result<PlannerPair, String> {
             steps: 0,
             bad: false,
         }),
-        config: "flaky".into(),
+        config: custom("flaky"),
     })
 }
 
-fn ok() -> Result<(), String> {
+fn ok() -> Result<(), Unavailable> {
     Ok(())
 }
 

@@ -9,8 +9,10 @@ use glamx::DVec3;
 
 use crate::episode::{Action, Observation, Task};
 
-/// Limits on a path planner's search.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Limits on a path planner's search. Serialised with serde's form of a duration
+/// (`max_time = { secs, nanos }`), which reads back exactly.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Budget {
     /// Wall-clock limit.
     pub max_time: Duration,

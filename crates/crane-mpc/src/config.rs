@@ -6,10 +6,12 @@
 //! - `[planners.reference]`: [`ReferenceConfig`], shared by both so that a paired
 //!   comparison of `direct-mpc` and `direct-track` follows one reference.
 //!
-//! Unknown fields are rejected; every error names the field.
+//! Unknown fields are rejected; every error names the field. The configs serialise
+//! with the same field names (the `reference` field excepted: it is its own table), so
+//! a resolved config written by a run reads back with the same deserialiser.
 
 use crane_core::Scenario;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Why a configuration was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -90,7 +92,7 @@ fn read_table<T: for<'de> Deserialize<'de> + Default>(
 
 /// How the reference path is made and time-parameterised (shared by the MPC and the
 /// tracker; `[planners.reference]`).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReferenceConfig {
     /// Clearance of the payload's bottom over the highest truck part under the direct
@@ -157,13 +159,14 @@ impl ReferenceConfig {
 }
 
 /// The plain tracker's settings (`[planners.track]`).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackConfig {
     /// Proportional gain: the fraction of the tip's error to the reference commanded as
     /// the next tip increment (1/step) (default: 1.0).
     pub gain: f64,
-    /// The reference (from `[planners.reference]`, not from this table).
+    /// The reference (from `[planners.reference]`, not from this table; a record of
+    /// the resolved config writes it beside this one, not inside).
     #[serde(skip)]
     pub reference: ReferenceConfig,
 }
@@ -198,7 +201,7 @@ impl TrackConfig {
 
 /// The MPC's settings (`[planners.mpc]`). Weights are per control step of the horizon;
 /// the costs are sums over the horizon of the squared quantities times their weights.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MpcConfig {
     /// Horizon N: control steps predicted (default: 30, 3 s: the swing's slow periods
@@ -237,7 +240,8 @@ pub struct MpcConfig {
     pub max_iter: u32,
     /// Solver tolerance on the duality gap and the feasibility residuals (default: 1e-7).
     pub tolerance: f64,
-    /// The reference (from `[planners.reference]`, not from this table).
+    /// The reference (from `[planners.reference]`, not from this table; a record of
+    /// the resolved config writes it beside this one, not inside).
     #[serde(skip)]
     pub reference: ReferenceConfig,
 }
