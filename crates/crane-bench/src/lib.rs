@@ -31,6 +31,6 @@ pub mod registry;
 pub mod run;
 
 pub use error::{BenchError, BuildError, Unavailable};
-pub use metrics::{EpisodeRecord, Summary};
+pub use metrics::{EpisodeRecord, RecordOutcome, Summary};
 pub use registry::{PlannerConfig, PlannerEntry, Registry};
 pub use run::{RunConfig, run_scenario};

@@ -3,6 +3,97 @@
 use crane_core::{DVec3, Outcome};
 use crane_sim::EpisodeSummary;
 
+/// How an episode of the harness ended: the kinds of [`Outcome`] and `error` (the
+/// planner could not be built, or it failed or panicked). `episodes.csv` writes it as
+/// its [`label`](Self::label).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RecordOutcome {
+    /// [`Outcome::Reached`].
+    Reached,
+    /// [`Outcome::Collision`] (what was hit is the record's `detail`).
+    Collision,
+    /// [`Outcome::SwingLimit`].
+    SwingLimit,
+    /// [`Outcome::Timeout`].
+    Timeout,
+    /// [`Outcome::Unreachable`].
+    Unreachable,
+    /// [`Outcome::PlanFailed`].
+    PlanFailed,
+    /// [`Outcome::SimDiverged`].
+    SimDiverged,
+    /// The planner could not be built, or it failed or panicked (the message is the
+    /// record's `detail`).
+    Error,
+}
+
+impl RecordOutcome {
+    /// Every outcome, in the order of the docs.
+    pub const ALL: [RecordOutcome; 8] = [
+        RecordOutcome::Reached,
+        RecordOutcome::Collision,
+        RecordOutcome::SwingLimit,
+        RecordOutcome::Timeout,
+        RecordOutcome::Unreachable,
+        RecordOutcome::PlanFailed,
+        RecordOutcome::SimDiverged,
+        RecordOutcome::Error,
+    ];
+
+    /// The kind of a simulated episode's outcome.
+    pub fn of(outcome: &Outcome) -> RecordOutcome {
+        match outcome {
+            Outcome::Reached => RecordOutcome::Reached,
+            Outcome::Collision { .. } => RecordOutcome::Collision,
+            Outcome::SwingLimit => RecordOutcome::SwingLimit,
+            Outcome::Timeout => RecordOutcome::Timeout,
+            Outcome::Unreachable => RecordOutcome::Unreachable,
+            Outcome::PlanFailed => RecordOutcome::PlanFailed,
+            Outcome::SimDiverged => RecordOutcome::SimDiverged,
+        }
+    }
+
+    /// The name in the `outcome` column of `episodes.csv` ([`Outcome::label`] for the
+    /// simulated kinds).
+    pub fn label(self) -> &'static str {
+        match self {
+            RecordOutcome::Reached => "reached",
+            RecordOutcome::Collision => "collision",
+            RecordOutcome::SwingLimit => "swing_limit",
+            RecordOutcome::Timeout => "timeout",
+            RecordOutcome::Unreachable => "unreachable",
+            RecordOutcome::PlanFailed => "plan_failed",
+            RecordOutcome::SimDiverged => "sim_diverged",
+            RecordOutcome::Error => "error",
+        }
+    }
+}
+
+impl std::fmt::Display for RecordOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// A name that is not one of the [`RecordOutcome`] labels.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown outcome `{0}` (one of reached, collision, swing_limit, timeout, unreachable, plan_failed, sim_diverged, error)"
+)]
+pub struct UnknownOutcome(pub String);
+
+impl std::str::FromStr for RecordOutcome {
+    type Err = UnknownOutcome;
+
+    /// Reads an `outcome` column back.
+    fn from_str(s: &str) -> Result<RecordOutcome, UnknownOutcome> {
+        RecordOutcome::ALL
+            .into_iter()
+            .find(|o| o.label() == s)
+            .ok_or_else(|| UnknownOutcome(s.to_string()))
+    }
+}
+
 /// One episode's row of `episodes.csv`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeRecord {
@@ -16,9 +107,8 @@ pub struct EpisodeRecord {
     pub seed: u64,
     /// Target of the payload centre (m).
     pub target: DVec3,
-    /// Outcome label: reached, collision, swing_limit, timeout, unreachable,
-    /// plan_failed, sim_diverged, error.
-    pub outcome: String,
+    /// How the episode ended.
+    pub outcome: RecordOutcome,
     /// What was hit, for collisions; the error message for errors.
     pub detail: String,
     /// Simulated time to the end (s).
@@ -52,7 +142,7 @@ pub struct EpisodeRecord {
 impl EpisodeRecord {
     /// Whether the episode reached the target.
     pub fn success(&self) -> bool {
-        self.outcome == "reached"
+        self.outcome == RecordOutcome::Reached
     }
 
     /// A record from a simulated episode.
@@ -71,7 +161,7 @@ impl EpisodeRecord {
             episode: ids.2,
             seed: ids.3,
             target: ids.4,
-            outcome: s.outcome.label().to_string(),
+            outcome: RecordOutcome::of(&s.outcome),
             detail,
             time_s: s.time_s,
             steps: s.steps,
@@ -96,7 +186,7 @@ impl EpisodeRecord {
             EpisodeSummary::before_start(Outcome::PlanFailed, f64::INFINITY),
             0.0,
         );
-        r.outcome = "error".into();
+        r.outcome = RecordOutcome::Error;
         r.detail = message;
         r
     }
@@ -227,6 +317,30 @@ mod tests {
         let (lo, hi) = wilson(0, 20);
         assert_eq!(lo, 0.0);
         assert!((hi - 0.1611).abs() < 1e-3, "{hi}");
+    }
+
+    #[test]
+    fn outcomes_are_named_as_the_episode_outcomes_and_read_back() {
+        let sim = [
+            Outcome::Reached,
+            Outcome::Collision {
+                with: "fence".into(),
+            },
+            Outcome::SwingLimit,
+            Outcome::Timeout,
+            Outcome::Unreachable,
+            Outcome::PlanFailed,
+            Outcome::SimDiverged,
+        ];
+        for o in &sim {
+            assert_eq!(RecordOutcome::of(o).label(), o.label(), "{o:?}");
+        }
+        for o in RecordOutcome::ALL {
+            assert_eq!(o.label().parse::<RecordOutcome>(), Ok(o));
+        }
+        assert_eq!(RecordOutcome::Error.to_string(), "error");
+        let err = "reach".parse::<RecordOutcome>().unwrap_err();
+        assert!(err.to_string().contains("`reach`"), "{err}");
     }
 
     #[test]

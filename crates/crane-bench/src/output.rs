@@ -91,7 +91,7 @@ pub fn episodes_csv(records: &[EpisodeRecord]) -> std::io::Result<Vec<u8>> {
                 num(r.target.x, 4),
                 num(r.target.y, 4),
                 num(r.target.z, 4),
-                r.outcome.clone(),
+                r.outcome.label().to_string(),
                 u8::from(r.success()).to_string(),
                 num(r.time_s, 2),
                 r.steps.to_string(),

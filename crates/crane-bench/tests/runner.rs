@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use crane_bench::registry::{ControllerConfig, PlannerConfig, PlannerPair};
-use crane_bench::{BuildError, PlannerEntry, RunConfig, Unavailable, run_scenario};
+use crane_bench::{BuildError, PlannerEntry, RecordOutcome, RunConfig, Unavailable, run_scenario};
 use crane_core::{Action, Budget, Controller, CtrlError, DVec3, Observation, Plan, Scenario, Task};
 
 /// Lifts the payload 1 m and holds: deterministic, never reaches.
@@ -135,24 +135,27 @@ fn a_panic_is_recorded_as_that_episodes_error_and_the_run_goes_on() {
     let s = scenario();
     let recs = run_scenario(&s, &entries(), &cfg(2), &|_| {});
     let flaky: Vec<_> = recs.iter().filter(|r| r.planner == "flaky").collect();
-    let errors = flaky.iter().filter(|r| r.outcome == "error").count();
+    let errors = flaky
+        .iter()
+        .filter(|r| r.outcome == RecordOutcome::Error)
+        .count();
     let bad = flaky.iter().filter(|r| r.target.x > -4.3).count();
     assert!(
         bad > 0 && bad < 6,
         "the seeds give both kinds of target: {bad}"
     );
     assert_eq!(errors, bad);
-    for r in flaky.iter().filter(|r| r.outcome == "error") {
+    for r in flaky.iter().filter(|r| r.outcome == RecordOutcome::Error) {
         assert!(r.detail.contains("flaky controller failed"), "{}", r.detail);
     }
-    for r in flaky.iter().filter(|r| r.outcome != "error") {
-        assert_eq!(r.outcome, "timeout");
+    for r in flaky.iter().filter(|r| r.outcome != RecordOutcome::Error) {
+        assert_eq!(r.outcome, RecordOutcome::Timeout);
         assert_eq!(r.steps, 30);
     }
     assert!(
         recs.iter()
             .filter(|r| r.planner == "lift")
-            .all(|r| r.outcome == "timeout")
+            .all(|r| r.outcome == RecordOutcome::Timeout)
     );
 }
 
