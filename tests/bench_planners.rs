@@ -171,6 +171,22 @@ fn five_episodes_write_tidy_csv_and_plots() {
         serde_json::from_slice(&std::fs::read(out.join("meta.json")).expect("meta")).expect("json");
     assert!(meta["git_revision"].is_string());
     assert!(meta["versions"]["rapier3d"].is_string());
+    // Each planner's resolved configuration is an object that reads back as a
+    // PlannerConfig: RRT* settings and budget for the rrt- entries, the controller's
+    // kind from the entry's name.
+    let configs = &meta["scenarios"][0]["planner_configs"];
+    for p in &planners {
+        let c: crane_bench::PlannerConfig = serde_json::from_value(configs[p].clone())
+            .unwrap_or_else(|e| panic!("{p}: {e}: {}", configs[p]));
+        assert_eq!(c.path_planner.is_some(), p.starts_with("rrt-"), "{p}");
+        let kind = configs[p]["controller"]["kind"].as_str().expect("kind");
+        let want = match p.rsplit('-').next() {
+            Some("mpc") => "mpc",
+            Some("track") => "track",
+            _ => "ppo",
+        };
+        assert_eq!(kind, want, "{p}");
+    }
 
     let mut plots = 0;
     for e in std::fs::read_dir(&out).expect("dir").flatten() {
@@ -287,6 +303,32 @@ fn bad_input_is_refused_with_exit_code_2_and_writes_nothing() {
     );
     assert_eq!(std::fs::read_to_string(&file).expect("read"), "keep me");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn help_explains_the_options_the_outputs_and_the_exit_codes() {
+    let o = run(&["--help"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "--scenario <SCENARIO>",
+        "[default: unloading_fence]",
+        "--planners <PLANNERS>",
+        "--episodes <EPISODES>",
+        "--seed <SEED>",
+        "--out <OUT>",
+        "--threads <THREADS>",
+        "--quiet",
+        "--no-timings",
+        "--no-plots",
+        "--list",
+        "episodes.csv",
+        "summary.csv",
+        "meta.json",
+        "2 bad input",
+    ] {
+        assert!(text.contains(needle), "`{needle}` not in:\n{text}");
+    }
 }
 
 #[test]

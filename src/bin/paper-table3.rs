@@ -1,6 +1,79 @@
-//! `paper-table3`: the paper's Table 3 and figures with every planner (see
-//! `paper-table3 --help` and `crane_bench::paper`).
+//! `paper-table3`: the paper's Table 3 and figures with every planner, written by
+//! [`crane_bench::paper::write_table3`] (see `paper-table3 --help`).
+//!
+//! Bad arguments exit with code 2 (before any work); a planner of the table that
+//! cannot run, or a run or write that fails, exits with code 1.
 
-fn main() -> std::process::ExitCode {
-    crane_bench::paper::main()
+use std::num::{NonZeroU32, NonZeroUsize};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use crane_bench::Registry;
+use crane_bench::paper::{TablePlan, write_table3};
+
+/// Reproduce the paper's Table 3 and its figures with this workspace's planners.
+#[derive(Debug, Parser)]
+#[command(
+    name = "paper-table3",
+    version,
+    long_about = None,
+    after_help = "Runs PPO models #1 and #2 (seed 0, with the range over their training \
+                  seeds), the extended-state model, rrt-mpc and direct-mpc on the four \
+                  evaluation tasks and writes into --out: table3.csv, table3.md (beside the \
+                  paper's numbers), episodes.csv and summary.csv of every run, meta.json, \
+                  and the figures (success, time, swing, lift paths, learning curves).\n\
+                  Exit status: 0 done; 1 a planner cannot run or a run or write failed; \
+                  2 bad arguments."
+)]
+struct Args {
+    /// Output directory.
+    #[arg(long, default_value = "results/paper")]
+    out: PathBuf,
+    /// Episodes (seeded targets) per planner and task [default: the scenario's, 100].
+    #[arg(long)]
+    episodes: Option<NonZeroU32>,
+    /// Worker threads [default: the number of cores].
+    #[arg(long)]
+    threads: Option<NonZeroUsize>,
+    /// Write wall-clock timing columns as 0 (byte-identical reruns).
+    #[arg(long)]
+    no_timings: bool,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let plan = TablePlan {
+        out: args.out,
+        episodes: args.episodes,
+        threads: args
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().unwrap_or(NonZeroUsize::MIN)),
+        timings: !args.no_timings,
+        progress: !args.quiet,
+    };
+    match write_table3(&plan, &Registry::builtin()) {
+        Ok(report) => {
+            if !args.quiet {
+                println!("{}", report.markdown);
+                println!(
+                    "wall time {:.1} s ({} threads)",
+                    report.wall_s, plan.threads
+                );
+            }
+            println!(
+                "wrote {} files to {}",
+                report.written.len(),
+                plan.out.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -115,12 +115,12 @@ pub enum BenchError {
     #[error("meta.json: {0}")]
     Meta(#[from] serde_json::Error),
     /// A figure could not be drawn or encoded.
-    #[error("figure {figure}: {message}")]
+    #[error("figure {figure}: {source}")]
     Plot {
         /// The figure's file stem.
         figure: String,
         /// What plotters or the PNG encoder reported.
-        message: String,
+        source: crate::plots::PlotError,
     },
     /// A learning curve could not be read.
     #[error("{}: {source}", path.display())]

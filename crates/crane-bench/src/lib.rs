@@ -1,6 +1,9 @@
-//! The harness behind `bench-planners`: a registry of planners, paired parallel runs of
-//! every planner on the same seeded targets, per-episode metrics, tidy CSV, `meta.json`,
-//! plots and progress.
+//! The harness behind `bench-planners` and `paper-table3`: a registry of planners,
+//! paired parallel runs of every planner on the same seeded targets, per-episode
+//! metrics, tidy CSV, `meta.json`, plots and progress bars. The commands (in the root
+//! package) parse their arguments into a [`BenchPlan`] or a [`paper::TablePlan`] and
+//! call [`run_benchmark`] or [`paper::write_table3`]; every failure is a
+//! [`BenchError`].
 //!
 //! # Output
 //! `episodes.csv` (one row per scenario x planner x episode), `summary.csv` (one row per
@@ -21,7 +24,7 @@
 //! the binary (crate `dejavu`), registered at start-up, so text renders on a machine
 //! with no system fonts.
 
-pub mod cli;
+pub mod bench;
 pub mod error;
 pub mod metrics;
 pub mod output;
@@ -30,6 +33,7 @@ pub mod plots;
 pub mod registry;
 pub mod run;
 
+pub use bench::{BenchPlan, BenchReport, run_benchmark};
 pub use error::{BenchError, BuildError, Unavailable};
 pub use metrics::{EpisodeRecord, RecordOutcome, Summary};
 pub use registry::{PlannerConfig, PlannerEntry, Registry};

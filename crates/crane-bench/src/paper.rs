@@ -1,30 +1,30 @@
-//! `paper-table3`: the paper's Table 3 (Xiao et al., section 3.2) with this workspace's
-//! planners: the four evaluation tasks (loading and unloading, without and with the
-//! fence), 100 seeded targets each, for PPO models #1 and #2 (seed 0, with the range
-//! over their training seeds), the extended-state model, `rrt-mpc` and `direct-mpc`.
+//! The paper's Table 3 (Xiao et al., section 3.2) with this workspace's planners: the
+//! four evaluation tasks (loading and unloading, without and with the fence), 100
+//! seeded targets each, for PPO models #1 and #2 (seed 0, with the range over their
+//! training seeds), the extended-state model, `rrt-mpc` and `direct-mpc`.
 //!
-//! Writes into `--out` (default `results/paper/`): `table3.csv` (one row per planner and
-//! task), `table3.md` (the same beside the paper's numbers), `episodes.csv` and
-//! `summary.csv` of every run behind it, `meta.json`, and the figures: success rates,
-//! time and swing box plots, the lift paths of each task (Figures 6 and 7) and the
-//! learning curves of the models (Figure 3).
+//! [`write_table3`] writes into [`TablePlan::out`] (`results/paper/` for
+//! `paper-table3`): `table3.csv` (one row per planner and task), `table3.md` (the same
+//! beside the paper's numbers), `episodes.csv` and `summary.csv` of every run behind
+//! it, `meta.json`, and the figures: success rates, time and swing box plots, the lift
+//! paths of each task (Figures 6 and 7) and the learning curves of the models
+//! (Figure 3).
 
+use std::num::{NonZeroU32, NonZeroUsize};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Instant;
 
-use clap::Parser;
 use crane_core::{Scenario, TaskKind};
 
-use crate::cli::{EVALUATION_SETS, add_plots, run_all, scenarios_meta};
+use crate::bench::{EVALUATION_SETS, Runs, Sweep, add_plots, commit, csv, run_all, scenarios_meta};
+use crate::error::BenchError;
 use crate::metrics::{EpisodeRecord, Summary};
 use crate::output::{
     PendingFiles, episodes_csv, git_revision, machine, num, summary_csv, versions,
 };
 use crate::plots::{self, Curve};
 use crate::registry::{PlannerEntry, Registry, models_dir};
-use crate::run::RunConfig;
 
 /// The planners of the table, in row order.
 pub const TABLE_PLANNERS: [&str; 5] = [
@@ -60,25 +60,32 @@ pub const TABLE3_COLUMNS: [&str; 14] = [
     "paper_success_rate",
 ];
 
-/// Reproduce the paper's Table 3 and its figures with this workspace's planners.
-#[derive(Debug, Parser)]
-#[command(name = "paper-table3", version, about, long_about = None)]
-pub struct Args {
-    /// Output directory.
-    #[arg(long, default_value = "results/paper")]
+/// How to run Table 3 and where to write it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TablePlan {
+    /// The output directory (created if missing).
     pub out: PathBuf,
-    /// Episodes (seeded targets) per planner and task [default: the scenario's, 100].
-    #[arg(long)]
-    pub episodes: Option<u32>,
-    /// Worker threads [default: the number of cores].
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Write wall-clock timing columns as 0 (byte-identical reruns).
-    #[arg(long)]
-    pub no_timings: bool,
-    /// No progress bars.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Episodes (seeded targets) per planner and task; `None` takes the scenario's
+    /// (100).
+    pub episodes: Option<NonZeroU32>,
+    /// Worker threads.
+    pub threads: NonZeroUsize,
+    /// Measure wall-clock timings; without, they are written as 0 (byte-identical
+    /// reruns).
+    pub timings: bool,
+    /// Show a progress bar per task on stderr.
+    pub progress: bool,
+}
+
+/// What [`write_table3`] wrote.
+#[derive(Debug, Clone)]
+pub struct TableReport {
+    /// The text of `table3.md`.
+    pub markdown: String,
+    /// Wall time of the episodes (s).
+    pub wall_s: f64,
+    /// The files written.
+    pub written: Vec<PathBuf>,
 }
 
 /// One row of `table3.csv`.
@@ -321,7 +328,7 @@ pub fn add_curve_plots(
     out: &Path,
     stem: &str,
     curves: &[(Curve, Curve)],
-) -> Result<(), String> {
+) -> Result<(), BenchError> {
     let ret: Vec<Curve> = curves.iter().map(|(r, _)| r.clone()).collect();
     let ok: Vec<Curve> = curves.iter().map(|(_, o)| o.clone()).collect();
     let figures = [
@@ -355,10 +362,13 @@ pub fn add_curve_plots(
 /// Plots one training run's learning curve (`train-ppo` calls this after training):
 /// writes `learning_curve_return.{png,svg}` and `learning_curve_success.{png,svg}` into
 /// `run_dir`.
-pub fn plot_run_curve(run_dir: &Path) -> Result<(), String> {
+pub fn plot_run_curve(run_dir: &Path) -> Result<(), BenchError> {
     let path = run_dir.join("learning_curve.csv");
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let c = crane_ppo::LearningCurve::from_csv(&text, &path).map_err(|e| e.to_string())?;
+    let text = std::fs::read_to_string(&path).map_err(|source| BenchError::ReadCurve {
+        path: path.clone(),
+        source,
+    })?;
+    let c = crane_ppo::LearningCurve::from_csv(&text, &path)?;
     let name = run_dir
         .file_name()
         .map_or("run".into(), |n| n.to_string_lossy().into_owned());
@@ -369,37 +379,18 @@ pub fn plot_run_curve(run_dir: &Path) -> Result<(), String> {
         "learning_curve",
         &[curve_pair(&name, &c)],
     )?;
-    files.commit().map_err(|e| e.to_string())?;
+    commit(files, run_dir)?;
     Ok(())
 }
 
-/// Entry point of `paper-table3`.
-#[allow(clippy::print_stdout, clippy::print_stderr)]
-pub fn main() -> ExitCode {
-    let args = Args::parse();
-    match execute(&args, &Registry::builtin()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
-}
-
-/// Runs the table with `registry`'s planners and their seed variants.
-#[allow(clippy::print_stdout, clippy::print_stderr)]
-pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
+/// Runs Table 3 with `registry`'s [`TABLE_PLANNERS`] (each must be registered and able
+/// to run here) and the seed variants of [`Registry::seed_variants`] that can run, and
+/// writes its files into `plan.out` (all or, on an error, none).
+pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport, BenchError> {
     let t0 = Instant::now();
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let mut main: Vec<PlannerEntry> = Vec::new();
     for name in TABLE_PLANNERS {
-        let e = registry
-            .get(name)
-            .ok_or_else(|| format!("planner `{name}` is not registered"))?;
-        (e.available)().map_err(|why| format!("`{name}` cannot run: {why}"))?;
-        main.push(*e);
+        main.push(registry.require(name)?);
     }
     let seeds = Registry::seed_variants();
     let extra: Vec<PlannerEntry> = seeds
@@ -411,17 +402,18 @@ pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
     let entries: Vec<PlannerEntry> = main.iter().chain(extra.iter()).copied().collect();
     let mut scenarios = Vec::new();
     for t in EVALUATION_SETS {
-        let s = Scenario::by_name(t).map_err(|e| e.to_string())?;
-        scenarios.push(Arc::new(s));
+        scenarios.push(Arc::new(Scenario::by_name(t)?));
     }
     let (records, runs) = run_all(
         &scenarios,
         &entries,
-        args.episodes,
-        None,
-        threads,
-        !args.no_timings,
-        args.quiet,
+        &Sweep {
+            episodes: plan.episodes,
+            seed: None,
+            threads: plan.threads,
+            timings: plan.timings,
+            progress: plan.progress,
+        },
     )?;
     let wall_s = t0.elapsed().as_secs_f64();
     let summaries = Summary::all(&records);
@@ -448,21 +440,21 @@ pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
             });
         }
     }
-    let out = &args.out;
+    let out = &plan.out;
     let mut files = PendingFiles::default();
     files.add(
         out.join("table3.csv"),
-        table3_csv(&rows).map_err(|e| e.to_string())?,
+        csv("table3.csv", table3_csv(&rows))?,
     );
-    let md = table3_md(&rows, &tasks);
-    files.add(out.join("table3.md"), md.clone().into_bytes());
+    let markdown = table3_md(&rows, &tasks);
+    files.add(out.join("table3.md"), markdown.clone().into_bytes());
     files.add(
         out.join("episodes.csv"),
-        episodes_csv(&records).map_err(|e| e.to_string())?,
+        csv("episodes.csv", episodes_csv(&records))?,
     );
     files.add(
         out.join("summary.csv"),
-        summary_csv(&summaries).map_err(|e| e.to_string())?,
+        csv("summary.csv", summary_csv(&summaries))?,
     );
     let doc = serde_json::json!({
         "tool": "paper-table3",
@@ -470,15 +462,12 @@ pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
         "versions": versions(),
         "planners": entries.iter().map(|e| e.name).collect::<Vec<_>>(),
         "models_dir": models_dir().display().to_string(),
-        "scenarios": scenarios_meta(&runs, &entries),
-        "threads": threads,
-        "wall_time_s": if args.no_timings { 0.0 } else { wall_s },
+        "scenarios": scenarios_meta(&runs, &entries)?,
+        "threads": plan.threads.get(),
+        "wall_time_s": if plan.timings { wall_s } else { 0.0 },
         "machine": machine(),
     });
-    files.add(
-        out.join("meta.json"),
-        serde_json::to_vec_pretty(&doc).map_err(|e| e.to_string())?,
-    );
+    files.add(out.join("meta.json"), serde_json::to_vec_pretty(&doc)?);
     add_figures(&mut files, out, &runs, &records, &summaries)?;
     add_curve_plots(
         &mut files,
@@ -486,24 +475,21 @@ pub fn execute(args: &Args, registry: &Registry) -> Result<(), String> {
         "fig3_learning_curve",
         &curves(&models_dir()),
     )?;
-    let written = files
-        .commit()
-        .map_err(|e| format!("writing {}: {e}", out.display()))?;
-    if !args.quiet {
-        println!("{md}");
-        println!("wall time {wall_s:.1} s ({threads} threads)");
-    }
-    println!("wrote {} files to {}", written.len(), out.display());
-    Ok(())
+    let written = commit(files, out)?;
+    Ok(TableReport {
+        markdown,
+        wall_s,
+        written,
+    })
 }
 
 fn add_figures(
     files: &mut PendingFiles,
     out: &Path,
-    runs: &[(Arc<Scenario>, RunConfig)],
+    runs: &Runs,
     records: &[EpisodeRecord],
     summaries: &[Summary],
-) -> Result<(), String> {
+) -> Result<(), BenchError> {
     // The seed variants are in the table's ranges, not in the figures.
     let main: Vec<EpisodeRecord> = records
         .iter()

@@ -10,6 +10,7 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
+use crate::error::BenchError;
 use crate::metrics::{EpisodeRecord, Summary, quartiles};
 
 /// Registers the embedded DejaVu Sans as plotters' "sans-serif" (once per process).
@@ -39,10 +40,16 @@ fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
-type PlotResult = Result<(), String>;
+/// A figure that plotters or the PNG encoder could not make: their message.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct PlotError(pub String);
 
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("{e:?}")
+/// What a drawing function returns.
+pub type PlotResult = Result<(), PlotError>;
+
+fn err<E: std::fmt::Debug>(e: E) -> PlotError {
+    PlotError(format!("{e:?}"))
 }
 
 /// Renders `draw` to `<stem>.png` and `<stem>.svg` in memory; returns (path, bytes).
@@ -52,7 +59,20 @@ pub fn render(
     size: (u32, u32),
     draw: &dyn Fn(&DrawingArea<BitMapBackend, Shift>) -> PlotResult,
     draw_svg: &dyn Fn(&DrawingArea<SVGBackend, Shift>) -> PlotResult,
-) -> Result<Vec<(std::path::PathBuf, Vec<u8>)>, String> {
+) -> Result<Vec<(std::path::PathBuf, Vec<u8>)>, BenchError> {
+    render_both(dir, stem, size, draw, draw_svg).map_err(|source| BenchError::Plot {
+        figure: stem.to_string(),
+        source,
+    })
+}
+
+fn render_both(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    draw: &dyn Fn(&DrawingArea<BitMapBackend, Shift>) -> PlotResult,
+    draw_svg: &dyn Fn(&DrawingArea<SVGBackend, Shift>) -> PlotResult,
+) -> Result<Vec<(std::path::PathBuf, Vec<u8>)>, PlotError> {
     register_fonts();
     let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
     {
@@ -75,8 +95,13 @@ pub fn render(
     ])
 }
 
-fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
-    let img = image::RgbImage::from_raw(w, h, rgb.to_vec()).ok_or("bad image buffer")?;
+fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, PlotError> {
+    let img = image::RgbImage::from_raw(w, h, rgb.to_vec()).ok_or_else(|| {
+        PlotError(format!(
+            "an RGB buffer of {} bytes is not {w}x{h}",
+            rgb.len()
+        ))
+    })?;
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
         .map_err(err)?;
@@ -146,7 +171,7 @@ fn grouped_chart<'a, DB: DrawingBackend + 'a>(
     scenarios: &[&str],
     ymax: f64,
     y_desc: &str,
-) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, PlotError> {
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 24))
         .margin(15)

@@ -1,10 +1,14 @@
 //! The runner with test-only controllers: paired seeds, thread-count independence,
 //! a panicking planner recorded as an error while the run goes on.
 
+use std::num::{NonZeroU32, NonZeroUsize};
 use std::sync::Arc;
 
 use crane_bench::registry::{ControllerConfig, PlannerConfig, PlannerPair};
-use crane_bench::{BuildError, PlannerEntry, RecordOutcome, RunConfig, Unavailable, run_scenario};
+use crane_bench::{
+    BenchError, BenchPlan, BuildError, PlannerEntry, RecordOutcome, RunConfig, Unavailable,
+    run_benchmark, run_scenario,
+};
 use crane_core::{Action, Budget, Controller, CtrlError, DVec3, Observation, Plan, Scenario, Task};
 
 /// Lifts the payload 1 m and holds: deterministic, never reaches.
@@ -161,25 +165,24 @@ fn a_panic_is_recorded_as_that_episodes_error_and_the_run_goes_on() {
 
 #[test]
 fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
-    use clap::Parser;
     let out = std::env::temp_dir().join(format!("crane-bench-flaky-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let args = crane_bench::cli::Args::parse_from([
-        "bench-planners",
-        "--scenario",
-        "loading_free",
-        "--episodes",
-        "4",
-        "--seed",
-        "42",
-        "--no-plots",
-        "--quiet",
-        "--out",
-        &out.to_string_lossy(),
-    ]);
     let registry = crane_bench::Registry { entries: entries() };
-    let code = crane_bench::cli::main_with(args, &registry);
-    assert_eq!(code, std::process::ExitCode::SUCCESS);
+    let plan = BenchPlan {
+        scenarios: vec![Arc::new(
+            Scenario::by_name("loading_free").expect("scenario"),
+        )],
+        planners: registry.select(None).expect("planners"),
+        episodes: NonZeroU32::new(4),
+        seed: Some(42),
+        out: out.clone(),
+        threads: NonZeroUsize::new(2).expect("2"),
+        timings: true,
+        plots: false,
+        progress: false,
+    };
+    let report = run_benchmark(&plan).expect("run");
+    assert_eq!(report.written.len(), 3, "{:?}", report.written);
     let text = std::fs::read_to_string(out.join("episodes.csv")).expect("episodes.csv");
     let rows: Vec<&str> = text.lines().skip(1).collect();
     assert_eq!(rows.len(), 8);
@@ -189,4 +192,48 @@ fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
     );
     assert!(rows.iter().any(|r| r.contains("flaky controller failed")));
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn a_choice_of_planners_is_checked_against_the_registry() {
+    fn missing() -> Result<(), Unavailable> {
+        Err(Unavailable::MissingModel {
+            files: vec!["/nowhere/model.ppo".into()],
+        })
+    }
+    let mut registry = crane_bench::Registry { entries: entries() };
+    registry.entries.push(PlannerEntry {
+        name: "absent",
+        description: "test",
+        build: lift,
+        available: missing,
+    });
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let chosen = registry.select(Some(&names(&["flaky", "lift"]))).unwrap();
+    assert_eq!(
+        chosen.iter().map(|e| e.name).collect::<Vec<_>>(),
+        ["flaky", "lift"]
+    );
+    // Without a choice, every entry that can run here.
+    let all = registry.select(None).unwrap();
+    assert_eq!(
+        all.iter().map(|e| e.name).collect::<Vec<_>>(),
+        ["lift", "flaky"]
+    );
+    let err = registry
+        .select(Some(&names(&["lift", "nope"])))
+        .unwrap_err();
+    assert!(matches!(err, BenchError::UnknownPlanner { .. }), "{err}");
+    assert_eq!(
+        err.to_string(),
+        "unknown planner `nope` (registered: lift, flaky, absent)"
+    );
+    let err = registry.select(Some(&names(&["absent"]))).unwrap_err();
+    assert!(
+        err.to_string()
+            .starts_with("planner `absent` cannot run: no model file /nowhere/model.ppo"),
+        "{err}"
+    );
+    let err = registry.select(Some(&[])).unwrap_err();
+    assert!(matches!(err, BenchError::NoPlanner), "{err}");
 }
