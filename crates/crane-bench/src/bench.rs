@@ -18,7 +18,7 @@ use crate::plots::{self, View};
 use crate::registry::PlannerEntry;
 use crate::run::{RunConfig, run_scenario};
 
-/// The evaluation sets run by `--scenario all` (the paper's Table 3 tasks).
+/// The evaluation sets that [`ALL_SETS`] stands for (the paper's Table 3 tasks).
 pub const EVALUATION_SETS: [&str; 4] = [
     "loading_free",
     "loading_fence",

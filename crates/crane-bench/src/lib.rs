@@ -17,7 +17,8 @@
 //! for episode `e`; every planner is reset before each episode and seeded from the
 //! task, so results do not depend on the thread that ran them. Wall-clock timings
 //! (`plan_ms`, `act_us_*`) are the only values that vary from run to run;
-//! `--no-timings` writes them as 0 for byte-identical files.
+//! [`BenchPlan::timings`] `false` (`bench-planners --no-timings`) writes them as 0 for
+//! byte-identical files.
 //!
 //! # Fonts
 //! Plot text is rendered with plotters' `ab_glyph` backend from DejaVu Sans embedded in
