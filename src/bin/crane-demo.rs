@@ -1,6 +1,7 @@
 //! A short demonstration of the simulation: the operator's direct lift (straight up to a
 //! clearance height, straight across, straight down) driven by a scripted tip reference
 //! on one scenario and target; prints the outcome, the time and the swing.
+// A command line prints its results and errors.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 use std::process::ExitCode;

@@ -1,5 +1,6 @@
 //! `train-ppo`: trains a PPO lift-path policy from a recipe (see `train-ppo --help`), then
 //! plots its learning curve (the paper's Figure 3) beside `learning_curve.csv`.
+// A command line prints its results and errors.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 use std::path::PathBuf;
