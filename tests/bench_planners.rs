@@ -153,7 +153,16 @@ fn five_episodes_write_tidy_csv_and_plots() {
 
     // summary.csv agrees with episodes.csv.
     let (sh, srows) = read_csv(&out.join("summary.csv"));
-    assert_eq!(sh, DESIGN_SUMMARY_COLUMNS.map(String::from).to_vec());
+    assert_eq!(
+        &sh[..DESIGN_SUMMARY_COLUMNS.len()],
+        DESIGN_SUMMARY_COLUMNS.map(String::from).as_slice()
+    );
+    // Each successful episode took at least its transport-time lower bound.
+    for r in rows.iter().filter(|r| r[col(&h, "success")] == "1") {
+        let ratio: f64 = r[col(&h, "time_ratio")].parse().expect("time_ratio");
+        let lb: f64 = r[col(&h, "time_lb_s")].parse().expect("time_lb_s");
+        assert!(ratio >= 1.0 && lb > 0.0, "{r:?}");
+    }
     assert_eq!(srows.len(), planners.len());
     for s in &srows {
         let mine: Vec<&Vec<String>> = rows.iter().filter(|r| r[1] == s[1]).collect();

@@ -113,6 +113,9 @@ pub struct EpisodeRecord {
     pub detail: String,
     /// Simulated time to the end (s).
     pub time_s: f64,
+    /// The task's transport-time lower bound on this crane
+    /// (`crane_core::transport_time_lower_bound`, s).
+    pub time_lb_s: f64,
     /// Control steps.
     pub steps: u32,
     /// Payload path length (m).
@@ -145,6 +148,15 @@ impl EpisodeRecord {
         self.outcome == RecordOutcome::Reached
     }
 
+    /// Time to the target over its lower bound, for a successful episode (NaN otherwise).
+    pub fn time_ratio(&self) -> f64 {
+        if self.success() && self.time_lb_s > 0.0 {
+            self.time_s / self.time_lb_s
+        } else {
+            f64::NAN
+        }
+    }
+
     /// A record from a simulated episode.
     pub fn from_summary(
         ids: (&str, &str, u32, u64, DVec3),
@@ -164,6 +176,7 @@ impl EpisodeRecord {
             outcome: RecordOutcome::of(&s.outcome),
             detail,
             time_s: s.time_s,
+            time_lb_s: f64::NAN,
             steps: s.steps,
             path_m: s.path_m,
             max_swing_deg: s.max_swing_deg,
@@ -211,6 +224,8 @@ pub struct Summary {
     pub success_ci_high: f64,
     /// Time to target over successes: median, first and third quartile (s).
     pub time_s: [f64; 3],
+    /// Median over successes of the time to target over its lower bound.
+    pub time_ratio_median: f64,
     /// Largest swing over successes: median, q1, q3 (deg).
     pub max_swing_deg: [f64; 3],
     /// Mean planning time (ms).
@@ -277,6 +292,7 @@ impl Summary {
             success_ci_low: lo,
             success_ci_high: hi,
             time_s: quartiles(&times),
+            time_ratio_median: quartiles(&ok.iter().map(|r| r.time_ratio()).collect::<Vec<_>>())[0],
             max_swing_deg: quartiles(&swings),
             plan_ms_mean: mean(records.iter().map(|r| r.plan_ms)),
             act_us_mean: mean(records.iter().map(|r| r.act_us_mean)),

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::metrics::{EpisodeRecord, Summary};
 
 /// Column names of `episodes.csv`, in order (DESIGN.md, then the extras).
-pub const EPISODE_COLUMNS: [&str; 22] = [
+pub const EPISODE_COLUMNS: [&str; 24] = [
     "scenario",
     "planner",
     "episode",
@@ -29,10 +29,12 @@ pub const EPISODE_COLUMNS: [&str; 22] = [
     "act_us_max",
     "fallbacks",
     "detail",
+    "time_lb_s",
+    "time_ratio",
 ];
 
 /// Column names of `summary.csv`, in order.
-pub const SUMMARY_COLUMNS: [&str; 15] = [
+pub const SUMMARY_COLUMNS: [&str; 16] = [
     "scenario",
     "planner",
     "episodes",
@@ -48,6 +50,7 @@ pub const SUMMARY_COLUMNS: [&str; 15] = [
     "max_swing_deg_q3",
     "plan_ms_mean",
     "act_us_mean",
+    "time_ratio_median",
 ];
 
 /// A number with `d` decimals; empty for NaN and infinities.
@@ -106,6 +109,8 @@ pub fn episodes_csv(records: &[EpisodeRecord]) -> std::io::Result<Vec<u8>> {
                 num(r.act_us_max, 2),
                 r.fallbacks.to_string(),
                 r.detail.clone(),
+                num(r.time_lb_s, 2),
+                num(r.time_ratio(), 3),
             ]
         }),
     )
@@ -132,6 +137,7 @@ pub fn summary_csv(summaries: &[Summary]) -> std::io::Result<Vec<u8>> {
                 num(s.max_swing_deg[2], 4),
                 num(s.plan_ms_mean, 3),
                 num(s.act_us_mean, 2),
+                num(s.time_ratio_median, 3),
             ]
         }),
     )

@@ -518,6 +518,7 @@ mod tests {
             success_ci_low: 0.0,
             success_ci_high: 1.0,
             time_s: [time, time, time],
+            time_ratio_median: f64::NAN,
             max_swing_deg: [1.0, 1.0, 1.0],
             plan_ms_mean: 0.0,
             act_us_mean: 0.0,

@@ -10,6 +10,7 @@
 //! Frame and units everywhere: metres, seconds, radians unless a name says `_deg`;
 //! world frame z up, x forward along the truck, the crane's slew axis at x = y = 0.
 
+pub mod bound;
 pub mod crane;
 pub mod episode;
 pub mod error;
@@ -17,6 +18,7 @@ pub mod geometry;
 pub mod planning;
 pub mod scenario;
 
+pub use bound::{TimeBound, joint_min_time, transport_time_lower_bound};
 pub use crane::{Actuator, CraneSpec, IkSolution, JointLimit, JointPos, LinkFrame};
 pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task};
 pub use error::{CraneError, ScenarioError};

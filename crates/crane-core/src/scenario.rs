@@ -7,7 +7,7 @@ use glamx::{DVec3, Pose3, Quat};
 use parry3d::shape::SharedShape;
 use serde::Deserialize;
 
-use crate::crane::CraneSpec;
+use crate::crane::{CraneSpec, JointPos};
 use crate::error::ScenarioError;
 use crate::geometry::{
     SceneItem, SceneKind, StaticScene, ground_item, load_obj_trimesh, pose_xyz_yaw, truck_items,
@@ -423,6 +423,16 @@ impl Scenario {
     /// The boom tip that holds the payload centre at `payload_center` (rope straight).
     pub fn tip_for(&self, payload_center: DVec3) -> DVec3 {
         payload_center + DVec3::Z * self.hang_m()
+    }
+
+    /// The crane's joints at the start of an episode to `target`: the tip over the payload,
+    /// the turntable turned the short way towards the target (as an operator would).
+    pub fn start_joints(&self, target: DVec3) -> JointPos {
+        let o = self.crane.slew_origin;
+        let toward = (target.y - o.y).atan2(target.x - o.x);
+        self.crane
+            .ik(self.tip_for(self.payload.start), toward)
+            .joints
     }
 
     /// The directory of the scenario files shipped with this repository.

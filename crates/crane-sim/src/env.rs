@@ -70,14 +70,6 @@ fn check_reachable(s: &Scenario, task: &Task) -> Result<(), SimError> {
     }
 }
 
-/// The crane's joints at the start: the tip over the payload, the turntable turned the
-/// short way towards the target (as an operator would).
-fn start_joints(s: &Scenario, target: DVec3) -> JointPos {
-    let o = s.crane.slew_origin;
-    let toward = (target.y - o.y).atan2(target.x - o.x);
-    s.crane.ik(s.tip_for(s.payload.start), toward).joints
-}
-
 /// The crane environment of one task; `reset` draws a new target.
 pub struct Env {
     scenario: Arc<Scenario>,
@@ -102,7 +94,7 @@ impl Env {
         let s = Arc::clone(&task.scenario);
         check_reachable(&s, &task)?;
         let lidar_dirs = s.lidar.directions().iter().map(|d| d.as_vec3()).collect();
-        let q = start_joints(&s, task.target);
+        let q = s.start_joints(task.target);
         let world = CraneWorld::build(&s, &q, &cfg);
         let mut env = Env {
             scenario: s,
@@ -137,7 +129,7 @@ impl Env {
     pub fn reset_to(&mut self, task: Task) -> Result<Observation, SimError> {
         let s = Arc::clone(&self.scenario);
         check_reachable(&s, &task)?;
-        let q = start_joints(&s, task.target);
+        let q = s.start_joints(task.target);
         self.world = CraneWorld::build(&s, &q, &self.cfg);
         self.start(task, &q);
         Ok(self.observe())
