@@ -130,8 +130,12 @@ fn five_episodes_write_tidy_csv_and_plots() {
     for r in &rows {
         assert_eq!(r[0], "unloading_fence");
         assert!(outcomes.contains(&r[col(&h, "outcome")].as_str()), "{r:?}");
+        // The default criterion is the placement; `reached` is the paper's.
         let success = &r[col(&h, "success")];
-        assert_eq!(success == "1", r[col(&h, "outcome")] == "reached", "{r:?}");
+        assert_eq!(success, &r[col(&h, "placed")], "{r:?}");
+        let reached = r[col(&h, "reached")] == "1";
+        assert_eq!(reached, r[col(&h, "outcome")] == "reached", "{r:?}");
+        assert!(r[col(&h, "placed")] == "0" || reached, "{r:?}");
         for name in [
             "time_s",
             "path_m",
@@ -367,7 +371,8 @@ fn list_prints_one_line_per_scenario_and_planner() {
 }
 
 /// Success rate of one planner over 20 episodes of a scenario, read from summary.csv.
-fn success_rate(scenario: &str, planner: &str) -> f64 {
+/// The share of 20 episodes that reached the target (the paper's criterion).
+fn reach_rate(scenario: &str, planner: &str) -> f64 {
     let out = tmp(&format!("rate-{scenario}-{planner}"));
     let o = out.to_string_lossy().to_string();
     let args = [
@@ -386,17 +391,17 @@ fn success_rate(scenario: &str, planner: &str) -> f64 {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let (h, rows) = read_csv(&out.join("summary.csv"));
     let _ = std::fs::remove_dir_all(&out);
-    rows[0][col(&h, "success_rate")].parse().expect("rate")
+    rows[0][col(&h, "reach_rate")].parse().expect("rate")
 }
 
 #[test]
 fn rrt_mpc_clears_the_fence_and_direct_mpc_lifts_the_free_scenes() {
     for s in ["unloading_fence", "loading_fence"] {
-        let rate = success_rate(s, "rrt-mpc");
+        let rate = reach_rate(s, "rrt-mpc");
         assert!(rate >= 0.95, "rrt-mpc on {s}: {rate}");
     }
     for s in ["loading_free", "unloading_free"] {
-        let rate = success_rate(s, "direct-mpc");
+        let rate = reach_rate(s, "direct-mpc");
         assert!(rate >= 0.98, "direct-mpc on {s}: {rate}");
     }
 }

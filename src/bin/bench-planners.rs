@@ -13,7 +13,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use crane_bench::bench::{ALL_SETS, BenchPlan, EVALUATION_SETS, resolve_scenarios, run_benchmark};
-use crane_bench::{Registry, Summary};
+use crane_bench::{Criterion, Registry, Summary};
 use crane_core::Scenario;
 
 /// Runs every planner on the same seeded targets of a scenario set and writes tidy CSV,
@@ -62,9 +62,20 @@ struct Args {
     /// Skip the plots (CSV and meta.json only).
     #[arg(long)]
     no_plots: bool,
+    /// What counts as a success in the printed table, the success plot, `success_rate`
+    /// and the time and swing medians: `place` (reached, then within the scenario's
+    /// `[success]` placement limits at the end of its placement window) or `reach` (the
+    /// paper's: the payload centre within the reach tolerance once). episodes.csv and
+    /// summary.csv give both rates either way.
+    #[arg(long, default_value = "place", value_parser = parse_criterion)]
+    success: Criterion,
     /// List the scenarios and planners, one line each, and exit.
     #[arg(long)]
     list: bool,
+}
+
+fn parse_criterion(s: &str) -> Result<Criterion, String> {
+    s.parse()
 }
 
 /// Checks the arguments and resolves them into a plan; the error is the message.
@@ -106,6 +117,7 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
         timings: !args.no_timings,
         plots: !args.no_plots,
         progress: !args.quiet,
+        criterion: args.success,
     })
 }
 
@@ -132,7 +144,15 @@ fn list(registry: &Registry) {
     }
 }
 
-fn print_table(summaries: &[Summary]) {
+fn print_table(summaries: &[Summary], criterion: Criterion) {
+    println!(
+        "success: {}",
+        match criterion {
+            Criterion::Place =>
+                "placed (reached, then within the placement limits at the end of the placement window)",
+            Criterion::Reach => "reached (the payload centre within the reach tolerance once)",
+        }
+    );
     println!(
         "{:<16} {:<14} {:>8} {:>15} {:>9} {:>11} {:>9} {:>9}",
         "scenario", "planner", "success", "95% CI", "time_s", "swing_deg", "plan_ms", "act_us"
@@ -178,7 +198,7 @@ fn main() -> ExitCode {
     match run_benchmark(&plan) {
         Ok(report) => {
             if !args.quiet {
-                print_table(&report.summaries);
+                print_table(&report.summaries, plan.criterion);
                 println!(
                     "wall time {:.1} s ({} threads)",
                     report.wall_s, plan.threads

@@ -12,6 +12,7 @@ use crane_core::{Scenario, ScenarioError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::error::BenchError;
+use crate::metrics::Criterion;
 use crate::metrics::{EpisodeRecord, Summary};
 use crate::output::{PendingFiles, episodes_csv, git_revision, machine, summary_csv, versions};
 use crate::plots::{self, View};
@@ -64,6 +65,8 @@ pub struct BenchPlan {
     pub plots: bool,
     /// Show a progress bar per scenario on stderr.
     pub progress: bool,
+    /// Which episodes count as successes in the rates, plots and medians.
+    pub criterion: Criterion,
 }
 
 /// What a benchmark wrote.
@@ -89,6 +92,7 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
             threads: plan.threads,
             timings: plan.timings,
             progress: plan.progress,
+            criterion: plan.criterion,
         },
     )?;
     let wall_s = t0.elapsed().as_secs_f64();
@@ -111,6 +115,7 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
         "scenarios": scenarios_meta(&runs, &plan.planners)?,
         "threads": plan.threads.get(),
         "timings": plan.timings,
+        "success_criterion": plan.criterion.name(),
         "wall_time_s": if plan.timings { wall_s } else { 0.0 },
         "machine": machine(),
     });
@@ -154,6 +159,8 @@ pub(crate) struct Sweep {
     pub timings: bool,
     /// Show a progress bar per scenario.
     pub progress: bool,
+    /// Which episodes count as successes.
+    pub criterion: Criterion,
 }
 
 /// Each scenario of a run with the configuration it ran under.
@@ -175,6 +182,7 @@ pub(crate) fn run_all(
             seed: sweep.seed.unwrap_or(s.seed),
             threads: sweep.threads.get(),
             timings: sweep.timings,
+            criterion: sweep.criterion,
         };
         let total = (cfg.episodes as usize * planners.len()) as u64;
         let bar = if sweep.progress {

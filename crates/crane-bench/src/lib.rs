@@ -36,6 +36,6 @@ pub mod run;
 
 pub use bench::{BenchPlan, BenchReport, run_benchmark};
 pub use error::{BenchError, BuildError, Unavailable};
-pub use metrics::{EpisodeRecord, RecordOutcome, Summary};
+pub use metrics::{Criterion, EpisodeRecord, RecordOutcome, Summary};
 pub use registry::{PlannerConfig, PlannerEntry, Registry};
 pub use run::{RunConfig, run_scenario};

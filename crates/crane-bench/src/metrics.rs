@@ -116,6 +116,21 @@ pub struct EpisodeRecord {
     /// The task's transport-time lower bound on this crane
     /// (`crane_core::transport_time_lower_bound`, s).
     pub time_lb_s: f64,
+    /// Whether the episode counts as a success under the run's criterion.
+    pub success: bool,
+    /// The payload reached the target (the paper's criterion).
+    pub reached: bool,
+    /// The payload was placed: within the placement limits at the end of the placement
+    /// window after reaching (the scenario's `[success]`).
+    pub placed: bool,
+    /// Distance from the payload centre to the target at the end of the placement window
+    /// (m; NaN without one).
+    pub settle_error_m: f64,
+    /// Payload speed at the end of the placement window (m/s; NaN without one).
+    pub payload_speed_m_s: f64,
+    /// Time to placement: from which the payload stayed within the limits to the end of
+    /// the window (s; NaN when not placed).
+    pub place_time_s: f64,
     /// Control steps.
     pub steps: u32,
     /// Payload path length (m).
@@ -142,31 +157,109 @@ pub struct EpisodeRecord {
     pub trace: Vec<crane_sim::TraceSample>,
 }
 
+/// Which episodes count as successes in the rates, the plots and the time and swing
+/// medians.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Criterion {
+    /// The payload came within the reach tolerance of the target (the paper's criterion).
+    Reach,
+    /// The payload was placed (the scenario's `[success]`): reached, then within the
+    /// placement limits at the end of the placement window.
+    #[default]
+    Place,
+}
+
+impl Criterion {
+    /// The name on the command line and in meta.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            Criterion::Reach => "reach",
+            Criterion::Place => "place",
+        }
+    }
+}
+
+impl std::str::FromStr for Criterion {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Criterion, String> {
+        match s {
+            "reach" => Ok(Criterion::Reach),
+            "place" => Ok(Criterion::Place),
+            other => Err(format!(
+                "`{other}` is not a success criterion (reach, place)"
+            )),
+        }
+    }
+}
+
 impl EpisodeRecord {
-    /// Whether the episode reached the target.
+    /// Whether the episode counts as a success under the run's criterion.
     pub fn success(&self) -> bool {
-        self.outcome == RecordOutcome::Reached
+        self.success
     }
 
-    /// Time to the target over its lower bound, for a successful episode (NaN otherwise).
+    /// Time to reach the target over its lower bound (NaN when it did not reach).
     pub fn time_ratio(&self) -> f64 {
-        if self.success() && self.time_lb_s > 0.0 {
+        if self.reached && self.time_lb_s > 0.0 {
             self.time_s / self.time_lb_s
         } else {
             f64::NAN
         }
     }
 
-    /// A record from a simulated episode.
+    /// Time to placement over the lower bound (NaN when not placed).
+    pub fn place_time_ratio(&self) -> f64 {
+        if self.placed && self.time_lb_s > 0.0 {
+            self.place_time_s / self.time_lb_s
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// A record from a simulated episode, its success judged by `criterion`.
     pub fn from_summary(
         ids: (&str, &str, u32, u64, DVec3),
         s: EpisodeSummary,
         plan_ms: f64,
+        criterion: Criterion,
     ) -> EpisodeRecord {
-        let detail = match &s.outcome {
+        let mut detail = match &s.outcome {
             Outcome::Collision { with } => with.clone(),
-            _ => String::new(),
+            Outcome::Reached => String::new(),
+            Outcome::SwingLimit => format!(
+                "the swing reached {:.1} deg, past the scenario's limit (theta_thr)",
+                s.max_swing_deg
+            ),
+            Outcome::Timeout => format!(
+                "timeout after {} steps ({:.1} s), {:.2} m from the target",
+                s.steps, s.time_s, s.final_error_m
+            ),
+            Outcome::Unreachable => "the target is outside the crane's reach".into(),
+            Outcome::PlanFailed => "no plan, or the controller refused the task".into(),
+            Outcome::SimDiverged => "the simulation diverged (a body moved too fast)".into(),
         };
+        let reached = s.outcome == Outcome::Reached;
+        let p = s.placement.as_ref();
+        let placed = p.is_some_and(|p| p.placed);
+        if let Some(p) = p
+            && !p.placed
+        {
+            detail = match &p.ended_by {
+                Some(Outcome::Collision { with }) => {
+                    format!("after reaching: collision with {with}")
+                }
+                Some(o) => format!("after reaching: {o}"),
+                None => format!(
+                    "not placed: {:.2} m from the target, swing {:.1} deg, payload at {:.2} m/s after the placement window",
+                    p.error_m, p.residual_swing_deg, p.payload_speed_m_s
+                ),
+            };
+        }
+        let settle_error_m = p.map_or(f64::NAN, |p| p.error_m);
+        let payload_speed_m_s = p.map_or(f64::NAN, |p| p.payload_speed_m_s);
+        let place_time_s = p.and_then(|p| p.time_s).unwrap_or(f64::NAN);
         EpisodeRecord {
             scenario: ids.0.to_string(),
             planner: ids.1.to_string(),
@@ -177,6 +270,15 @@ impl EpisodeRecord {
             detail,
             time_s: s.time_s,
             time_lb_s: f64::NAN,
+            success: match criterion {
+                Criterion::Reach => reached,
+                Criterion::Place => placed,
+            },
+            reached,
+            placed,
+            settle_error_m,
+            payload_speed_m_s,
+            place_time_s,
             steps: s.steps,
             path_m: s.path_m,
             max_swing_deg: s.max_swing_deg,
@@ -198,6 +300,7 @@ impl EpisodeRecord {
             ids,
             EpisodeSummary::before_start(Outcome::PlanFailed, f64::INFINITY),
             0.0,
+            Criterion::Reach,
         );
         r.outcome = RecordOutcome::Error;
         r.detail = message;
@@ -222,6 +325,12 @@ pub struct Summary {
     pub success_ci_low: f64,
     /// Upper end of the 95 % Wilson interval.
     pub success_ci_high: f64,
+    /// Share of the episodes that reached the target, with its 95 % Wilson interval.
+    pub reach_rate: [f64; 3],
+    /// Share of the episodes that placed the payload, with its 95 % Wilson interval.
+    pub placement_rate: [f64; 3],
+    /// Median over placed episodes of the time to placement over the lower bound.
+    pub place_time_ratio_median: f64,
     /// Time to target over successes: median, first and third quartile (s).
     pub time_s: [f64; 3],
     /// Median over successes of the time to target over its lower bound.
@@ -264,6 +373,13 @@ pub fn quartiles(xs: &[f64]) -> [f64; 3] {
     [q(0.5), q(0.25), q(0.75)]
 }
 
+/// `k` of `n` as a share with its 95 % Wilson interval `[rate, low, high]`.
+fn rate(k: usize, n: u32) -> [f64; 3] {
+    let (lo, hi) = wilson(k as u32, n);
+    let r = if n == 0 { 0.0 } else { k as f64 / f64::from(n) };
+    [r, lo, hi]
+}
+
 fn mean(xs: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { 0.0 } else { s / n as f64 }
@@ -292,7 +408,22 @@ impl Summary {
             success_ci_low: lo,
             success_ci_high: hi,
             time_s: quartiles(&times),
-            time_ratio_median: quartiles(&ok.iter().map(|r| r.time_ratio()).collect::<Vec<_>>())[0],
+            time_ratio_median: quartiles(
+                &records
+                    .iter()
+                    .filter(|r| r.reached)
+                    .map(|r| r.time_ratio())
+                    .collect::<Vec<_>>(),
+            )[0],
+            reach_rate: rate(records.iter().filter(|r| r.reached).count(), episodes),
+            placement_rate: rate(records.iter().filter(|r| r.placed).count(), episodes),
+            place_time_ratio_median: quartiles(
+                &records
+                    .iter()
+                    .filter(|r| r.placed)
+                    .map(|r| r.place_time_ratio())
+                    .collect::<Vec<_>>(),
+            )[0],
             max_swing_deg: quartiles(&swings),
             plan_ms_mean: mean(records.iter().map(|r| r.plan_ms)),
             act_us_mean: mean(records.iter().map(|r| r.act_us_mean)),

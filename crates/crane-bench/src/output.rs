@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::metrics::{EpisodeRecord, Summary};
 
 /// Column names of `episodes.csv`, in order (DESIGN.md, then the extras).
-pub const EPISODE_COLUMNS: [&str; 24] = [
+pub const EPISODE_COLUMNS: [&str; 30] = [
     "scenario",
     "planner",
     "episode",
@@ -31,10 +31,16 @@ pub const EPISODE_COLUMNS: [&str; 24] = [
     "detail",
     "time_lb_s",
     "time_ratio",
+    "reached",
+    "placed",
+    "settle_error_m",
+    "payload_speed_m_s",
+    "place_time_s",
+    "place_time_ratio",
 ];
 
 /// Column names of `summary.csv`, in order.
-pub const SUMMARY_COLUMNS: [&str; 16] = [
+pub const SUMMARY_COLUMNS: [&str; 23] = [
     "scenario",
     "planner",
     "episodes",
@@ -51,6 +57,13 @@ pub const SUMMARY_COLUMNS: [&str; 16] = [
     "plan_ms_mean",
     "act_us_mean",
     "time_ratio_median",
+    "reach_rate",
+    "reach_ci_low",
+    "reach_ci_high",
+    "placement_rate",
+    "placement_ci_low",
+    "placement_ci_high",
+    "place_time_ratio_median",
 ];
 
 /// A number with `d` decimals; empty for NaN and infinities.
@@ -111,6 +124,12 @@ pub fn episodes_csv(records: &[EpisodeRecord]) -> std::io::Result<Vec<u8>> {
                 r.detail.clone(),
                 num(r.time_lb_s, 2),
                 num(r.time_ratio(), 3),
+                u8::from(r.reached).to_string(),
+                u8::from(r.placed).to_string(),
+                num(r.settle_error_m, 4),
+                num(r.payload_speed_m_s, 4),
+                num(r.place_time_s, 2),
+                num(r.place_time_ratio(), 3),
             ]
         }),
     )
@@ -138,6 +157,13 @@ pub fn summary_csv(summaries: &[Summary]) -> std::io::Result<Vec<u8>> {
                 num(s.plan_ms_mean, 3),
                 num(s.act_us_mean, 2),
                 num(s.time_ratio_median, 3),
+                num(s.reach_rate[0], 4),
+                num(s.reach_rate[1], 4),
+                num(s.reach_rate[2], 4),
+                num(s.placement_rate[0], 4),
+                num(s.placement_rate[1], 4),
+                num(s.placement_rate[2], 4),
+                num(s.place_time_ratio_median, 3),
             ]
         }),
     )

@@ -19,7 +19,7 @@ use crane_core::{Scenario, TaskKind};
 
 use crate::bench::{EVALUATION_SETS, Runs, Sweep, add_plots, commit, csv, run_all, scenarios_meta};
 use crate::error::BenchError;
-use crate::metrics::{EpisodeRecord, Summary};
+use crate::metrics::{Criterion, EpisodeRecord, Summary};
 use crate::output::{
     PendingFiles, episodes_csv, git_revision, machine, num, summary_csv, versions,
 };
@@ -43,7 +43,7 @@ pub const PAPER_TABLE3: [(&str, [f64; 4]); 2] = [
 ];
 
 /// Column names of `table3.csv`.
-pub const TABLE3_COLUMNS: [&str; 14] = [
+pub const TABLE3_COLUMNS: [&str; 15] = [
     "planner",
     "task",
     "episodes",
@@ -58,6 +58,7 @@ pub const TABLE3_COLUMNS: [&str; 14] = [
     "max_swing_deg_median_min",
     "max_swing_deg_median_max",
     "paper_success_rate",
+    "placement_rate",
 ];
 
 /// How to run Table 3 and where to write it.
@@ -142,6 +143,7 @@ pub fn table3_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
             num(w_lo, 3),
             num(w_hi, 3),
             paper,
+            num(r.main.placement_rate[0], 2),
         ])
         .map_err(std::io::Error::other)?;
     }
@@ -205,7 +207,10 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
          fixed scenario file with 100 seeded random targets, the same targets for every \
          planner. PPO models: the registered model (training seed 0), with the range over \
          the training seeds in brackets where several were trained. `paper` rows: \
-         Xiao et al., Table 3.\n\n",
+         Xiao et al., Table 3. Success is the paper's criterion: the payload centre comes \
+         within the reach tolerance of the target; the placement rate (reached, then within \
+         the scenario's placement limits at the end of its placement window) is given \
+         beside it.\n\n",
     );
     let header = |s: &mut String, title: &str| {
         s.push_str(&format!("## {title}\n\n| planner |"));
@@ -253,6 +258,12 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
             s.push('\n');
         }
     };
+    metric(
+        &mut s,
+        "Placement rate (%): reached, then placed at the end of the placement window",
+        |x| 100.0 * x.placement_rate[0],
+        0,
+    );
     metric(
         &mut s,
         "Median time to target over successful episodes (s)",
@@ -413,6 +424,8 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
             threads: plan.threads,
             timings: plan.timings,
             progress: plan.progress,
+            // The paper's criterion; the placement rate is reported beside it.
+            criterion: Criterion::Reach,
         },
     )?;
     let wall_s = t0.elapsed().as_secs_f64();
@@ -519,6 +532,9 @@ mod tests {
             success_ci_high: 1.0,
             time_s: [time, time, time],
             time_ratio_median: f64::NAN,
+            reach_rate: [rate, 0.0, 1.0],
+            placement_rate: [0.0, 0.0, 1.0],
+            place_time_ratio_median: f64::NAN,
             max_swing_deg: [1.0, 1.0, 1.0],
             plan_ms_mean: 0.0,
             act_us_mean: 0.0,
@@ -543,7 +559,7 @@ mod tests {
         assert_eq!(lines.next().unwrap(), TABLE3_COLUMNS.join(","));
         assert_eq!(
             lines.next().unwrap(),
-            "ppo-model1,loading_fence,100,0.97,12.00,1.000,3,0.91,1.00,11.50,14.00,1.000,1.000,0.99"
+            "ppo-model1,loading_fence,100,0.97,12.00,1.000,3,0.91,1.00,11.50,14.00,1.000,1.000,0.99,0.00"
         );
         let md = table3_md(&rows, &["loading_fence".to_string()]);
         assert!(md.contains("| ppo-model1 | 97 [91-100] |"), "{md}");

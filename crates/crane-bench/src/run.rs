@@ -24,6 +24,8 @@ pub struct RunConfig {
     pub threads: usize,
     /// Measure wall-clock timings (otherwise they are written as 0).
     pub timings: bool,
+    /// Which episodes count as successes.
+    pub criterion: crate::metrics::Criterion,
 }
 
 /// The target of episode `e`: the same for every planner.
@@ -47,10 +49,11 @@ fn run_one(
     pair: &mut PlannerPair,
     task: Task,
     timings: bool,
-) -> (EpisodeSummary, f64) {
+) -> (EpisodeSummary, f64, Option<String>) {
     let opts = RunOptions {
         trace: true,
         clearance: true,
+        settle: true,
     };
     let (plan, plan_ms) = match pair.planner.as_mut() {
         Some(planner) => {
@@ -59,12 +62,13 @@ fn run_one(
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             match plan {
                 Ok(p) => (Some(p), ms),
-                Err(_) => {
+                Err(why) => {
                     let summary = EpisodeSummary::before_start(
                         Outcome::PlanFailed,
                         (task.scenario.payload.start - task.target).length(),
                     );
-                    return (summary, if timings { ms } else { 0.0 });
+                    let detail = format!("plan failed: {why}");
+                    return (summary, if timings { ms } else { 0.0 }, Some(detail));
                 }
             }
         }
@@ -75,7 +79,7 @@ fn run_one(
         s.act_us_mean = 0.0;
         s.act_us_max = 0.0;
     }
-    (s, if timings { plan_ms } else { 0.0 })
+    (s, if timings { plan_ms } else { 0.0 }, None)
 }
 
 /// Per-thread state: an env and the planners built for this scenario.
@@ -127,7 +131,13 @@ impl Worker<'_> {
         };
         let result = catch_unwind(AssertUnwindSafe(|| run_one(env, pair, task, cfg.timings)));
         match result {
-            Ok((summary, plan_ms)) => EpisodeRecord::from_summary(ids, summary, plan_ms),
+            Ok((summary, plan_ms, why)) => {
+                let mut r = EpisodeRecord::from_summary(ids, summary, plan_ms, cfg.criterion);
+                if let Some(why) = why {
+                    r.detail = why;
+                }
+                r
+            }
             Err(p_err) => {
                 // The env and the planner may be left inconsistent: rebuild both.
                 self.env = None;

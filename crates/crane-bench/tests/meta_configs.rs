@@ -52,6 +52,7 @@ fn meta_json_holds_the_configs_the_scenario_builds() {
         timings: false,
         plots: false,
         progress: false,
+        criterion: crane_bench::Criterion::Reach,
     };
     run_benchmark(&plan).expect("run");
     let meta: serde_json::Value =

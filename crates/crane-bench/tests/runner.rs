@@ -111,6 +111,7 @@ fn cfg(threads: usize) -> RunConfig {
         seed: 42,
         threads,
         timings: false,
+        criterion: crane_bench::Criterion::Reach,
     }
 }
 
@@ -121,7 +122,9 @@ fn results_do_not_depend_on_the_thread_count() {
     let one = run_scenario(&s, &e, &cfg(1), &|_| {});
     let two = run_scenario(&s, &e, &cfg(2), &|_| {});
     assert_eq!(one.len(), 12);
-    assert_eq!(one, two);
+    // Byte for byte as written (records hold NaN where a value does not apply).
+    let csv = |r: &[crane_bench::EpisodeRecord]| crane_bench::output::episodes_csv(r).unwrap();
+    assert_eq!(csv(&one), csv(&two));
 }
 
 #[test]
@@ -180,6 +183,7 @@ fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
         timings: true,
         plots: false,
         progress: false,
+        criterion: crane_bench::Criterion::Reach,
     };
     let report = run_benchmark(&plan).expect("run");
     assert_eq!(report.written.len(), 3, "{:?}", report.written);

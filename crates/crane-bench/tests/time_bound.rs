@@ -1,5 +1,6 @@
 //! No planner beats the transport-time lower bound: every registered planner on a few
-//! targets of every evaluation set, each successful episode no faster than its bound.
+//! targets of every evaluation set, each successful episode no faster than its bound;
+//! and every episode that did not end placed has a detail that says why.
 
 use std::sync::Arc;
 
@@ -19,6 +20,7 @@ fn no_successful_episode_is_faster_than_its_bound() {
             seed: s.seed,
             threads: 2,
             timings: false,
+            criterion: crane_bench::Criterion::Reach,
         };
         for r in run_scenario(&s, &entries, &cfg, &|_| {}) {
             assert!(
@@ -39,6 +41,22 @@ fn no_successful_episode_is_faster_than_its_bound() {
                 );
             } else {
                 assert!(r.time_ratio().is_nan());
+            }
+            // Every episode that did not end placed says why.
+            if !r.placed {
+                assert!(
+                    !r.detail.is_empty(),
+                    "{name} {}: {:?} without a detail",
+                    r.planner,
+                    r.outcome
+                );
+            }
+            if r.placed {
+                assert!(
+                    r.reached && r.place_time_ratio() >= 1.0,
+                    "{name} {}: {r:?}",
+                    r.planner
+                );
             }
         }
     }

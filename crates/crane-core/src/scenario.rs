@@ -30,6 +30,8 @@ struct ScenarioFile {
     payload: PayloadFile,
     target: TargetFile,
     limits: Limits,
+    #[serde(default)]
+    success: SuccessSpec,
     reward: RewardSpec,
     lidar: LidarSpec,
     #[serde(default)]
@@ -248,6 +250,48 @@ impl Limits {
     }
 }
 
+/// What counts as a placement (the `[success]` table; every field has a default). Once the
+/// payload first comes within `limits.reach_tol_m` of the target (the paper's criterion,
+/// `reached`), the episode goes on for `settle_s` under the same planner; it is `placed`
+/// when, at the end of that window, the payload centre is within `placement_tol_m` of the
+/// target, the rope's swing is below `max_residual_swing_deg` and the payload moves slower
+/// than `max_payload_speed_m_s`, with no collision in the window.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SuccessSpec {
+    /// The payload centre within this distance of the target at the end (m; default 0.3).
+    pub placement_tol_m: f64,
+    /// How long the episode goes on after the payload first reaches the target (s;
+    /// default 5, longer than one swing period of the hanging load, about 4 s).
+    pub settle_s: f64,
+    /// The largest swing angle allowed at the end (deg; default 2).
+    pub max_residual_swing_deg: f64,
+    /// The largest payload speed allowed at the end, measured as its displacement over the
+    /// last second (m/s; default 0.1).
+    pub max_payload_speed_m_s: f64,
+}
+
+impl Default for SuccessSpec {
+    fn default() -> Self {
+        SuccessSpec {
+            placement_tol_m: 0.3,
+            settle_s: 5.0,
+            max_residual_swing_deg: 2.0,
+            max_payload_speed_m_s: 0.1,
+        }
+    }
+}
+
+impl SuccessSpec {
+    /// Whether a payload `distance_m` from the target, swinging `swing_deg` and moving at
+    /// `speed_m_s`, is within the placement limits.
+    pub fn holds(&self, distance_m: f64, swing_deg: f64, speed_m_s: f64) -> bool {
+        distance_m <= self.placement_tol_m
+            && swing_deg <= self.max_residual_swing_deg
+            && speed_m_s <= self.max_payload_speed_m_s
+    }
+}
+
 /// The reward parameters p1..p5 of the paper's Table 2.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -403,6 +447,8 @@ pub struct Scenario {
     pub target: TargetRegion,
     /// Limits and control period.
     pub limits: Limits,
+    /// What counts as a placement.
+    pub success: SuccessSpec,
     /// Reward parameters.
     pub reward: RewardSpec,
     /// The hook lidar.
@@ -582,6 +628,11 @@ impl Validator<'_> {
         }
         self.positive("limits.reach_tol_m", l.reach_tol_m)?;
         self.positive("limits.max_tip_step_m", l.max_tip_step_m)?;
+        let w = &f.success;
+        self.positive("success.placement_tol_m", w.placement_tol_m)?;
+        self.positive("success.settle_s", w.settle_s)?;
+        self.positive("success.max_residual_swing_deg", w.max_residual_swing_deg)?;
+        self.positive("success.max_payload_speed_m_s", w.max_payload_speed_m_s)?;
         self.positive("lidar.range_m", f.lidar.range_m)?;
         if f.lidar.azimuths == 0 && !f.lidar.down_ray {
             return Err(self.err("lidar.azimuths", "the lidar needs at least one ray"));
@@ -642,6 +693,7 @@ impl Validator<'_> {
                 half_extents: f.target.half_extents,
             },
             limits: f.limits,
+            success: f.success,
             reward: f.reward,
             lidar: f.lidar,
             scene,

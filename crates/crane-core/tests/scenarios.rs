@@ -160,3 +160,34 @@ fn one_resolver_reads_names_and_paths_and_names_the_shipped_ones_when_lost() {
     let err = Scenario::resolve("nowhere/x.toml").unwrap_err();
     assert!(matches!(err, ScenarioError::Io { .. }), "{err}");
 }
+
+#[test]
+fn the_success_table_is_validated_and_defaults_when_absent() {
+    for (edit, field) in [
+        ("placement_tol_m = 0.3", "placement_tol_m = 0.0"),
+        ("settle_s = 5.0", "settle_s = -1.0"),
+        (
+            "max_residual_swing_deg = 2.0",
+            "max_residual_swing_deg = nan",
+        ),
+        ("max_payload_speed_m_s = 0.1", "max_payload_speed_m_s = 0.0"),
+    ] {
+        let (msg, _) = error_after_edit(|t| t.replace(edit, field));
+        let name = field.split(' ').next().unwrap();
+        assert_names(&msg, &format!("success.{name}"));
+    }
+    let (msg, _) = error_after_edit(|t| t.replace("settle_s = 5.0", "settle = 5.0"));
+    assert!(msg.contains("settle"), "{msg}");
+    // Without the table, the defaults.
+    let base = Scenario::shipped_dir().join("unloading_fence.toml");
+    let text = std::fs::read_to_string(&base).unwrap();
+    let i = text.find("[success]").unwrap();
+    let j = i + text[i..].find("\n\n").unwrap();
+    let without = format!("{}{}", &text[..i], &text[j..]);
+    let s = Scenario::from_toml(&without, &base).unwrap();
+    assert_eq!(s.success, crane_core::SuccessSpec::default());
+    assert_eq!(
+        Scenario::by_name("unloading_fence").unwrap().success,
+        s.success
+    );
+}

@@ -44,6 +44,7 @@ fn both_controllers_follow_a_given_plan_to_the_target() {
     let opts = RunOptions {
         trace: true,
         clearance: false,
+        settle: false,
     };
     let mut mpc = direct_mpc(MpcConfig::default()).expect("mpc");
     let mut trk = tracker(TrackConfig::default()).expect("tracker");

@@ -85,6 +85,9 @@ pub struct Env {
     lidar_dirs: Vec<Vector>,
     lidar: Vec<f32>,
     done: Option<Outcome>,
+    /// After [`Env::continue_after_reach`]: reaching no longer ends the episode, nor does
+    /// the step budget.
+    settling: bool,
 }
 
 impl Env {
@@ -110,6 +113,7 @@ impl Env {
             lidar_dirs,
             lidar: Vec::new(),
             done: None,
+            settling: false,
         };
         env.start(task, &q);
         Ok(env)
@@ -146,6 +150,21 @@ impl Env {
         self.lifted = false;
         self.tip_vel = DVec3::ZERO;
         self.done = None;
+        self.settling = false;
+    }
+
+    /// Goes on after the episode ended as [`Outcome::Reached`]: from the next step on, a
+    /// placement window in which reaching and the step budget no longer end the episode
+    /// (collisions, the swing limit and a diverged simulation still do). Returns whether
+    /// the episode had reached; otherwise nothing changes.
+    pub fn continue_after_reach(&mut self) -> bool {
+        if self.done == Some(Outcome::Reached) {
+            self.done = None;
+            self.settling = true;
+            true
+        } else {
+            false
+        }
     }
 
     /// The task being run.
@@ -234,7 +253,7 @@ impl Env {
         }
         self.steps += 1;
         let obs = self.observe();
-        if outcome.is_none() && obs.distance_m < s.limits.reach_tol_m {
+        if outcome.is_none() && !self.settling && obs.distance_m < s.limits.reach_tol_m {
             outcome = Some(Outcome::Reached);
         }
         let r = &s.reward;
@@ -262,7 +281,7 @@ impl Env {
         ];
         info.lifted = self.lifted;
         let reward = info.reward_terms.iter().sum();
-        let truncated = outcome.is_none() && self.steps >= s.limits.max_steps;
+        let truncated = outcome.is_none() && !self.settling && self.steps >= s.limits.max_steps;
         if truncated {
             self.done = Some(Outcome::Timeout);
         } else {

@@ -50,7 +50,7 @@ mod runner;
 mod world;
 
 pub use env::{Env, SimError, Step, StepInfo};
-pub use runner::{EpisodeSummary, RunOptions, TraceSample, run_episode, run_task};
+pub use runner::{EpisodeSummary, Placement, RunOptions, TraceSample, run_episode, run_task};
 pub use world::{CraneWorld, LoadPart};
 
 /// Physics settings of the simulation (not part of the task: they do not change what

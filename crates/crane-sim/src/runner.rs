@@ -32,12 +32,36 @@ impl TraceSample {
     }
 }
 
+/// The time over which the placement window measures the payload's speed (s).
+pub const SPEED_WINDOW_S: f64 = 1.0;
+
+/// How the placement window after reaching went (see `crane_core::SuccessSpec`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    /// At the end of the window the payload was within the placement limits, and nothing
+    /// ended the window early.
+    pub placed: bool,
+    /// The first time from which the payload stayed within the limits to the end of the
+    /// window (s since reset; none when it did not end within them).
+    pub time_s: Option<f64>,
+    /// Distance from the payload centre to the target at the end (m).
+    pub error_m: f64,
+    /// Swing angle at the end (deg).
+    pub residual_swing_deg: f64,
+    /// Payload speed at the end: its displacement over the last [`SPEED_WINDOW_S`] over
+    /// that time (m/s).
+    pub payload_speed_m_s: f64,
+    /// What ended the window early (a collision, the swing limit), if anything.
+    pub ended_by: Option<Outcome>,
+}
+
 /// What an episode did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeSummary {
-    /// How it ended (`Timeout` on truncation).
+    /// How it ended (`Timeout` on truncation); `Reached` when the payload reached the
+    /// target, whatever happened in the placement window after it.
     pub outcome: Outcome,
-    /// Simulated time (s).
+    /// Simulated time to the end of the episode, the placement window aside (s).
     pub time_s: f64,
     /// Control steps taken.
     pub steps: u32,
@@ -60,6 +84,9 @@ pub struct EpisodeSummary {
     pub act_us_max: f64,
     /// Decisions where the controller fell back to its safe action.
     pub fallbacks: u64,
+    /// The placement window, for an episode that reached the target with
+    /// [`RunOptions::settle`] on.
+    pub placement: Option<Placement>,
     /// The trace, when asked for.
     pub trace: Vec<TraceSample>,
 }
@@ -80,6 +107,7 @@ impl EpisodeSummary {
             act_us_mean: 0.0,
             act_us_max: 0.0,
             fallbacks: 0,
+            placement: None,
             trace: Vec::new(),
         }
     }
@@ -92,6 +120,9 @@ pub struct RunOptions {
     pub trace: bool,
     /// Measure the payload's clearance to obstacles every control step.
     pub clearance: bool,
+    /// After reaching the target, go on for the scenario's placement window
+    /// (`success.settle_s`) and judge the placement.
+    pub settle: bool,
 }
 
 /// Runs `ctrl` on `env` from its current (freshly reset) state until the episode ends.
@@ -154,12 +185,92 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     s.residual_swing_deg = obs.swing.angle_rad.to_degrees();
     s.final_error_m = obs.distance_m;
     s.rms_swing_deg = (sum_sq / f64::from(s.steps.max(1))).sqrt();
-    s.act_us_mean = act_total_us / f64::from(s.steps.max(1));
-    s.fallbacks = ctrl.stats().fallbacks;
-    if opts.trace {
+    let mut decisions = s.steps;
+    if opts.settle && env.continue_after_reach() {
+        let (p, steps, us) = settle(env, ctrl, obs.clone(), opts, &mut s.trace);
+        decisions += steps;
+        act_total_us += us.0;
+        s.act_us_max = s.act_us_max.max(us.1);
+        s.residual_swing_deg = p.residual_swing_deg;
+        s.final_error_m = p.error_m;
+        s.placement = Some(p);
+    } else if opts.trace {
         s.trace.push(TraceSample::of(&obs));
     }
+    s.act_us_mean = act_total_us / f64::from(decisions.max(1));
+    s.fallbacks = ctrl.stats().fallbacks;
     s
+}
+
+/// The placement window after the payload reached the target at `obs`: the controller
+/// acts for `success.settle_s` more; returns the placement, the steps taken and the
+/// decisions' total and largest wall time (us).
+fn settle(
+    env: &mut Env,
+    ctrl: &mut dyn Controller,
+    mut obs: crane_core::Observation,
+    opts: RunOptions,
+    trace: &mut Vec<TraceSample>,
+) -> (Placement, u32, (f64, f64)) {
+    let spec = env.scenario().success;
+    let period = env.scenario().limits.control_period_s;
+    let steps = (spec.settle_s / period - 1e-9).ceil().max(1.0) as u32;
+    // The payload's speed is its displacement over the last second (or what there is of
+    // it) over that time: the rope's links bounce by millimetres at a few hertz, which an
+    // instantaneous velocity would count as motion.
+    let span = ((SPEED_WINDOW_S / period).round() as usize).max(1);
+    let mut history = vec![obs.payload_pos];
+    let speed = |h: &[DVec3]| {
+        let k = span.min(h.len() - 1);
+        if k == 0 {
+            0.0
+        } else {
+            (h[h.len() - 1] - h[h.len() - 1 - k]).length() / (k as f64 * period)
+        }
+    };
+    let within = |o: &crane_core::Observation, h: &[DVec3]| {
+        spec.holds(o.distance_m, o.swing.angle_rad.to_degrees(), speed(h))
+    };
+    let mut since = within(&obs, &history).then_some(obs.time_s);
+    let (mut total_us, mut max_us) = (0.0, 0.0f64);
+    let mut ended_by = None;
+    let mut taken = 0;
+    for _ in 0..steps {
+        if opts.trace {
+            trace.push(TraceSample::of(&obs));
+        }
+        let t0 = Instant::now();
+        let action = ctrl.act(&obs);
+        let us = t0.elapsed().as_secs_f64() * 1e6;
+        total_us += us;
+        max_us = max_us.max(us);
+        let st = env.step(action);
+        taken += 1;
+        obs = st.obs;
+        history.push(obs.payload_pos);
+        since = if within(&obs, &history) {
+            since.or(Some(obs.time_s))
+        } else {
+            None
+        };
+        if let Some(o) = st.terminated {
+            ended_by = Some(o);
+            break;
+        }
+    }
+    if opts.trace {
+        trace.push(TraceSample::of(&obs));
+    }
+    let placed = ended_by.is_none() && since.is_some();
+    let p = Placement {
+        placed,
+        time_s: if placed { since } else { None },
+        error_m: obs.distance_m,
+        residual_swing_deg: obs.swing.angle_rad.to_degrees(),
+        payload_speed_m_s: speed(&history),
+        ended_by,
+    };
+    (p, taken, (total_us, max_us))
 }
 
 /// Convenience for tests and tools: resets `env` to `task`, resets `ctrl` with `plan`,
