@@ -226,7 +226,7 @@ impl EpisodeRecord {
         criterion: Criterion,
     ) -> EpisodeRecord {
         let mut detail = match &s.outcome {
-            Outcome::Collision { with } => with.clone(),
+            Outcome::Collision { with, by } => format!("{by} hit {with}"),
             Outcome::Reached => String::new(),
             Outcome::SwingLimit => format!(
                 "the swing reached {:.1} deg, past the scenario's limit (theta_thr)",
@@ -247,8 +247,8 @@ impl EpisodeRecord {
             && !p.placed
         {
             detail = match &p.ended_by {
-                Some(Outcome::Collision { with }) => {
-                    format!("after reaching: collision with {with}")
+                Some(Outcome::Collision { with, by }) => {
+                    format!("after reaching: {by} hit {with}")
                 }
                 Some(o) => format!("after reaching: {o}"),
                 None => format!(
@@ -472,6 +472,7 @@ mod tests {
             Outcome::Reached,
             Outcome::Collision {
                 with: "fence".into(),
+                by: "payload".into(),
             },
             Outcome::SwingLimit,
             Outcome::Timeout,

@@ -159,10 +159,14 @@ impl Observation {
 pub enum Outcome {
     /// The payload centre came within the reach tolerance of the target.
     Reached,
-    /// Rope, hook or payload touched something.
+    /// Rope, hook or payload touched something, or the crane's structure (column, boom,
+    /// extension) touched an obstacle or the environment.
     Collision {
         /// Name of what was hit (`fence`, `truck`, `ground`, ...).
         with: String,
+        /// The part that hit it (`rope`, `hook`, `payload`, or a crane link: `column`,
+        /// `boom`, `extension`).
+        by: String,
     },
     /// The swing angle exceeded the scenario's theta_thr.
     SwingLimit,
@@ -199,7 +203,7 @@ impl Outcome {
 impl std::fmt::Display for Outcome {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Outcome::Collision { with } => write!(f, "collision with {with}"),
+            Outcome::Collision { with, by } => write!(f, "collision of the {by} with {with}"),
             other => f.write_str(other.label()),
         }
     }

@@ -25,10 +25,9 @@ fn direct_mpc_hits_the_fence_on_unloading_fence() {
     let mut env = Env::new(task.clone(), SimConfig::default()).expect("env");
     let mut mpc = direct_mpc(MpcConfig::from_scenario(&s).expect("config")).expect("mpc");
     let run = run_task(&mut env, &mut mpc, task, None, RunOptions::default());
-    assert_eq!(
-        run.outcome,
-        Outcome::Collision {
-            with: "fence".into()
-        }
+    assert!(
+        matches!(&run.outcome, Outcome::Collision { with, .. } if with == "fence"),
+        "{:?}",
+        run.outcome
     );
 }

@@ -56,7 +56,7 @@ fn campaign(name: &str) {
                     m.residual_swing_deg
                 );
             }
-            Outcome::Collision { with } => collisions.push((seed, with.clone())),
+            Outcome::Collision { with, .. } => collisions.push((seed, with.clone())),
             other => failures.push((seed, other.clone())),
         }
         if m.outcome.is_success() && t.outcome.is_success() {

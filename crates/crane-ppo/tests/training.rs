@@ -509,7 +509,7 @@ fn the_obstacle_heights_are_scaled_by_the_curriculum_at_reset() {
     let mut env = CraneEnv::new(Arc::clone(&s), ObsLayout::Paper).unwrap();
     let mut obs = [0.0f32; 10];
     let run = |e: &mut CraneEnv, obs: &mut [f32]| low_lift_past_the_tripods(e, obs).1;
-    let tripod = |o: &Option<Outcome>| matches!(o, Some(Outcome::Collision { with }) if with.starts_with("tripod"));
+    let tripod = |o: &Option<Outcome>| matches!(o, Some(Outcome::Collision { with, .. }) if with.starts_with("tripod"));
     let full = run(&mut env, &mut obs);
     assert!(
         tripod(&full),
@@ -558,7 +558,7 @@ fn a_stage_reward_term_holds_from_the_next_episode() {
     let run = low_lift_past_the_tripods;
     let (given, end) = run(&mut env, &mut obs);
     assert!(
-        matches!(&end, Some(Outcome::Collision { with }) if with.starts_with("tripod")),
+        matches!(&end, Some(Outcome::Collision { with, .. }) if with.starts_with("tripod")),
         "{end:?}"
     );
     assert_eq!(s.reward.p4, -50.0, "the scene's collision penalty");
@@ -949,7 +949,7 @@ fn the_obstacles_move_with_each_episode_under_an_obstacle_shift() {
     let ends = |e: &mut CraneEnv, obs: &mut [f32]| {
         let (r, end) = low_lift_past_the_tripods(e, obs);
         assert!(
-            matches!(&end, Some(Outcome::Collision { with }) if with.starts_with("tripod")),
+            matches!(&end, Some(Outcome::Collision { with, .. }) if with.starts_with("tripod")),
             "{end:?}"
         );
         r.len()

@@ -238,9 +238,10 @@ impl Env {
             }
             let payload_z = self.world.pos(self.world.payload).z;
             self.lifted |= payload_z > s.payload.start.z + LIFT_OFF_M;
-            if let Some(with) = self.world.first_contact(!self.lifted) {
+            if let Some((with, by)) = self.world.first_contact(!self.lifted) {
                 outcome = Some(Outcome::Collision {
                     with: with.to_string(),
+                    by: by.to_string(),
                 });
                 break;
             }

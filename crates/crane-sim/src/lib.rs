@@ -13,7 +13,9 @@
 //! - Obstacles, environment meshes, the truck and the ground are the parry shapes of
 //!   [`crane_core::StaticScene`], inserted as fixed colliders.
 //! - Any contact of rope, hook or payload with anything (the start surface excepted until
-//!   lift-off) ends the episode as `Collision { with }`.
+//!   lift-off), or of the crane's column, boom or extension (the URDF's collision
+//!   geometry on kinematic bodies) with an obstacle or the environment, ends the episode
+//!   as `Collision { with, by }`: what was hit and the part that hit it.
 //!
 //! # Solver settings, as measured
 //! Joint type: impulse joints. A multibody chain costs 150-2,100 us per physics step

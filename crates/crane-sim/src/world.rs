@@ -9,8 +9,9 @@ use rapier3d::prelude::*;
 use crate::SimConfig;
 
 /// Collision groups. Interactions (both sides must agree):
-/// static <-> rope, static <-> load, crane <-> load. The rope does not collide with the
-/// crane it hangs from, nor with the hook and payload it carries.
+/// static <-> rope, static <-> load, crane <-> load, crane <-> scene (obstacles and
+/// environment, not the truck the crane stands on nor the ground). The rope does not
+/// collide with the crane it hangs from, nor with the hook and payload it carries.
 mod groups {
     use rapier3d::prelude::Group;
     pub const STATIC: Group = Group::GROUP_1;
@@ -19,6 +20,8 @@ mod groups {
     pub const CRANE: Group = Group::GROUP_3;
     pub const ROPE: Group = Group::GROUP_4;
     pub const LOAD: Group = Group::GROUP_5;
+    /// Obstacles and environment: what the crane's structure must not touch.
+    pub const SCENE: Group = Group::GROUP_6;
 }
 
 /// What a dynamic part of the suspended load is.
@@ -30,6 +33,17 @@ pub enum LoadPart {
     Hook,
     /// The payload.
     Payload,
+}
+
+impl LoadPart {
+    /// The part's name in a collision (`rope`, `hook`, `payload`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LoadPart::Rope => "rope",
+            LoadPart::Hook => "hook",
+            LoadPart::Payload => "payload",
+        }
+    }
 }
 
 /// The rapier world of one episode and the handles of its parts.
@@ -48,6 +62,9 @@ pub struct CraneWorld {
     pub joints: Vec<ImpulseJointHandle>,
     /// Colliders of rope, hook and payload, checked for contacts.
     pub load_colliders: Vec<(ColliderHandle, LoadPart)>,
+    /// Colliders of the crane's structure with their links' names, checked for contacts
+    /// with obstacles and environment.
+    pub crane_colliders: Vec<(ColliderHandle, String)>,
     /// Names by collider `user_data`.
     pub names: Vec<String>,
     /// `user_data` of the start surface (contact allowed until lift-off).
@@ -92,10 +109,22 @@ impl CraneWorld {
             if item.name == scenario.start_surface.0 {
                 start_surface = id;
             }
-            let member = if item.lidar_visible {
+            let mut member = if item.lidar_visible {
                 groups::STATIC | groups::LIDAR
             } else {
                 groups::STATIC
+            };
+            let scene_item = matches!(
+                item.kind,
+                crane_core::SceneKind::Obstacle | crane_core::SceneKind::Environment
+            );
+            if scene_item {
+                member |= groups::SCENE;
+            }
+            let filter = if scene_item {
+                groups::ROPE | groups::LOAD | groups::CRANE
+            } else {
+                groups::ROPE | groups::LOAD
             };
             let collider = ColliderBuilder::new(item.shape.clone())
                 .position(item.pose)
@@ -103,7 +132,7 @@ impl CraneWorld {
                 .friction(0.6)
                 .collision_groups(InteractionGroups::new(
                     member,
-                    groups::ROPE | groups::LOAD,
+                    filter,
                     InteractionTestMode::And,
                 ));
             world.insert_collider(collider, None);
@@ -114,6 +143,7 @@ impl CraneWorld {
         let poses = crane.poses(q);
         let frames = [LinkFrame::Column, LinkFrame::Boom, LinkFrame::Extension];
         let mut crane_bodies = [RigidBodyHandle::invalid(); 3];
+        let mut crane_colliders = Vec::new();
         for (k, frame) in frames.iter().enumerate() {
             let body =
                 RigidBodyBuilder::kinematic_position_based().pose(pose3(&poses.frame(*frame)));
@@ -126,12 +156,17 @@ impl CraneWorld {
                 let collider = ColliderBuilder::new(shape)
                     .position(Pose::from_parts(local.translation, local.rotation * fix))
                     .user_data(id)
+                    // Kinematic against fixed: contacts are computed, not resolved.
+                    .active_collision_types(
+                        ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
+                    )
                     .collision_groups(InteractionGroups::new(
                         groups::CRANE,
-                        groups::LOAD,
+                        groups::LOAD | groups::SCENE,
                         InteractionTestMode::And,
                     ));
-                world.insert_collider(collider, Some(h));
+                let ch = world.insert_collider(collider, Some(h));
+                crane_colliders.push((ch, s.link.clone()));
             }
         }
         let tip_local_x = (crane.tip_offset_m - crane.telescope_origin_m) as f32;
@@ -240,6 +275,7 @@ impl CraneWorld {
             payload,
             joints,
             load_colliders,
+            crane_colliders,
             names,
             start_surface,
             link_m,
@@ -263,37 +299,52 @@ impl CraneWorld {
         self.world.step();
     }
 
-    /// The first contact of rope, hook or payload with anything, as the name of what was
-    /// touched; contacts with the start surface are ignored while `allow_start` is set.
-    pub fn first_contact(&self, allow_start: bool) -> Option<&str> {
-        for (c, _) in &self.load_colliders {
-            for pair in self.world.contact_pairs_with(*c) {
-                if !pair.has_any_active_contact() {
-                    continue;
-                }
-                let touching = pair
-                    .find_deepest_contact()
-                    .is_some_and(|(_, contact)| contact.dist <= 0.0);
-                if !touching {
-                    continue;
-                }
-                let other = if pair.collider1 == *c {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                let Some(col) = self.world.colliders.get(other) else {
-                    continue;
-                };
-                let id = col.user_data;
-                if allow_start && id == self.start_surface {
-                    continue;
-                }
-                return Some(
-                    self.names
-                        .get(id as usize)
-                        .map_or("unknown", |s| s.as_str()),
-                );
+    /// The first contact of rope, hook or payload with anything, or of the crane's
+    /// structure with an obstacle or the environment: `(what was touched, the part that
+    /// touched it)`. Contacts with the start surface are ignored while `allow_start` is
+    /// set.
+    pub fn first_contact(&self, allow_start: bool) -> Option<(&str, &str)> {
+        let name = |id: u128| {
+            self.names
+                .get(id as usize)
+                .map_or("unknown", |s| s.as_str())
+        };
+        for (c, part) in &self.load_colliders {
+            if let Some(id) = self.touching(*c, |id| !(allow_start && id == self.start_surface)) {
+                return Some((name(id), part.name()));
+            }
+        }
+        for (c, link) in &self.crane_colliders {
+            // Contacts with the load are the load's, found above.
+            if let Some(id) = self.touching(*c, |_| true) {
+                return Some((name(id), link.as_str()));
+            }
+        }
+        None
+    }
+
+    /// The `user_data` of a collider in contact with `c` that `keep` accepts.
+    fn touching(&self, c: ColliderHandle, keep: impl Fn(u128) -> bool) -> Option<u128> {
+        for pair in self.world.contact_pairs_with(c) {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            let touching = pair
+                .find_deepest_contact()
+                .is_some_and(|(_, contact)| contact.dist <= 0.0);
+            if !touching {
+                continue;
+            }
+            let other = if pair.collider1 == c {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            let Some(col) = self.world.colliders.get(other) else {
+                continue;
+            };
+            if keep(col.user_data) {
+                return Some(col.user_data);
             }
         }
         None

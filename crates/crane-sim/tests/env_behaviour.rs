@@ -24,12 +24,11 @@ fn drive_towards_fence(name: &str) -> (Option<crane_sim::Step>, Vec<crane_sim::S
 fn driving_into_the_fence_collides_with_it() {
     let (end, log) = drive_towards_fence("unloading_fence");
     let end = end.expect("the drive must end the episode");
-    assert_eq!(
+    assert!(
+        matches!(&end.terminated, Some(Outcome::Collision { with, by })
+            if with == "fence" && ["rope", "hook", "payload"].contains(&by.as_str())),
+        "{:?} after {} steps",
         end.terminated,
-        Some(Outcome::Collision {
-            with: "fence".into()
-        }),
-        "after {} steps",
         log.len()
     );
     assert!(
