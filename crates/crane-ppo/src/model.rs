@@ -3,7 +3,7 @@
 //! an explicit seed (CleanRL's `layer_init`: gain sqrt(2) on hidden layers, 0.01 on the
 //! actor's output, 1 on the critic's, zero biases).
 
-use burn::module::{Module, Param};
+use burn::module::{Module, ModuleMapper, Param, ParamId};
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::{RngExt, SeedableRng};
@@ -107,6 +107,19 @@ fn mlp(
     Mlp { layers }
 }
 
+/// Numbers the parameters 1, 2, ... in the module's order. burn draws a random id for
+/// every new parameter; the ids are written with the weights and key the optimiser's
+/// state, so with random ids two runs of the same seed write different checkpoint bytes.
+struct SequentialIds(u64);
+
+impl ModuleMapper for SequentialIds {
+    fn map_float<const D: usize>(&mut self, mut param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        param.id = ParamId::from(self.0);
+        self.0 += 1;
+        param
+    }
+}
+
 impl ActorCritic {
     /// A freshly initialised network for `obs_dim` inputs and `act_dim` actions, drawn from `seed`.
     pub fn new(
@@ -126,6 +139,7 @@ impl ActorCritic {
             critic,
             log_std,
         }
+        .map(&mut SequentialIds(1))
     }
 
     /// Mean action `[batch, act_dim]` for normalised observations `[batch, obs_dim]`.

@@ -1047,3 +1047,22 @@ fn the_near_targets_stage_draws_the_target_nearest_to_an_obstacle() {
         assert_eq!(near_target_seed(&free, seed, 3), seed);
     }
 }
+
+/// The same recipe and seed write the same model file, byte for byte (the network's
+/// parameter ids are numbered, not drawn).
+#[test]
+fn the_same_recipe_and_seed_write_the_same_model_bytes() {
+    let dir = tmp("same-bytes");
+    let recipe = tiny_recipe(&["loading_free"], 128, "");
+    let model = |name: &str| {
+        let out = dir.join(name);
+        run(&recipe, &opts(&out)).unwrap();
+        std::fs::read(out.join("model.ppo")).unwrap()
+    };
+    let (a, b) = (model("a"), model("b"));
+    assert!(
+        a == b,
+        "two runs of one recipe and seed wrote different model.ppo files"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
