@@ -12,8 +12,8 @@ use crane_core::{Scenario, ScenarioError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::error::BenchError;
-use crate::metrics::Criterion;
-use crate::metrics::{EpisodeRecord, Summary};
+
+use crate::metrics::{Criterion, EpisodeRecord, Summary};
 use crate::output::{PendingFiles, episodes_csv, git_revision, machine, summary_csv, versions};
 use crate::plots::{self, View};
 use crate::registry::PlannerEntry;
@@ -99,14 +99,7 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
     let summaries = Summary::all(&records);
     let mut files = PendingFiles::default();
     let out = &plan.out;
-    files.add(
-        out.join("episodes.csv"),
-        csv("episodes.csv", episodes_csv(&records))?,
-    );
-    files.add(
-        out.join("summary.csv"),
-        csv("summary.csv", summary_csv(&summaries))?,
-    );
+    add_tables(&mut files, out, &records, &summaries)?;
     let doc = serde_json::json!({
         "tool": "bench-planners",
         "git_revision": git_revision(),
@@ -132,6 +125,24 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
 }
 
 /// The bytes of the CSV file `file`, or the error naming it.
+/// Queues `episodes.csv` and `summary.csv` of a run under `out`.
+pub(crate) fn add_tables(
+    files: &mut PendingFiles,
+    out: &Path,
+    records: &[EpisodeRecord],
+    summaries: &[Summary],
+) -> Result<(), BenchError> {
+    files.add(
+        out.join("episodes.csv"),
+        csv("episodes.csv", episodes_csv(records))?,
+    );
+    files.add(
+        out.join("summary.csv"),
+        csv("summary.csv", summary_csv(summaries))?,
+    );
+    Ok(())
+}
+
 pub(crate) fn csv(
     file: &'static str,
     bytes: std::io::Result<Vec<u8>>,

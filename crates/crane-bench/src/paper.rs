@@ -17,12 +17,12 @@ use std::time::Instant;
 
 use crane_core::{Scenario, TaskKind};
 
-use crate::bench::{EVALUATION_SETS, Runs, Sweep, add_plots, commit, csv, run_all, scenarios_meta};
+use crate::bench::{
+    EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, commit, csv, run_all, scenarios_meta,
+};
 use crate::error::BenchError;
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
-use crate::output::{
-    PendingFiles, episodes_csv, git_revision, machine, num, summary_csv, versions,
-};
+use crate::output::{PendingFiles, git_revision, machine, num, versions};
 use crate::plots::{self, Curve};
 use crate::registry::{PlannerEntry, Registry, models_dir};
 
@@ -461,14 +461,7 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     );
     let markdown = table3_md(&rows, &tasks);
     files.add(out.join("table3.md"), markdown.clone().into_bytes());
-    files.add(
-        out.join("episodes.csv"),
-        csv("episodes.csv", episodes_csv(&records))?,
-    );
-    files.add(
-        out.join("summary.csv"),
-        csv("summary.csv", summary_csv(&summaries))?,
-    );
+    add_tables(&mut files, out, &records, &summaries)?;
     let doc = serde_json::json!({
         "tool": "paper-table3",
         "git_revision": git_revision(),

@@ -93,19 +93,13 @@ struct Worker<'a> {
 impl Worker<'_> {
     fn job(&mut self, p: usize, e: u32, cfg: &RunConfig) -> EpisodeRecord {
         let task = episode_task(self.scenario, cfg.seed, e);
-        let mut rec = self.episode(p, e, cfg, &task);
-        rec.time_lb_s = crane_core::transport_time_lower_bound(&task).time_s;
+        let bound = crane_core::transport_time_lower_bound(&task).time_s;
+        let mut rec = self.episode(p, e, cfg, task);
+        rec.time_lb_s = bound;
         rec
     }
 
-    fn episode(
-        &mut self,
-        p: usize,
-        e: u32,
-        cfg: &RunConfig,
-        task: &crane_core::Task,
-    ) -> EpisodeRecord {
-        let task = task.clone();
+    fn episode(&mut self, p: usize, e: u32, cfg: &RunConfig, task: Task) -> EpisodeRecord {
         let entry = self.entries[p];
         let ids = (
             self.scenario.name.as_str(),
