@@ -30,6 +30,13 @@ pub struct RrtConfig {
     pub below_m: f64,
     /// Distance kept between the (inflated) load and every obstacle (m) (default: 0.02).
     pub safety_m: f64,
+    /// Distance kept between the crane's column, boom and extension and every obstacle
+    /// and environment item, for the tracker's joint errors (m) (default: 0.1).
+    pub boom_safety_m: f64,
+    /// Check the crane's column, boom and extension against the scene and the load at
+    /// every state and edge; off, only the load is planned for (a problem about the load
+    /// alone, or a scene that the crane stands inside) (default: true).
+    pub check_crane: bool,
     /// Height of the vertical lift off the start surface that begins every path; on it
     /// the resting payload may touch its start surface, and at its top the load with
     /// its margins must be clear, so it must exceed `below_m + safety_m` (m). `None`
@@ -60,6 +67,8 @@ impl Default for RrtConfig {
             swing_margin_m: None,
             below_m: 0.3,
             safety_m: 0.02,
+            boom_safety_m: 0.1,
+            check_crane: true,
             lift_m: None,
             reach_tolerance_m: 0.001,
             informed: true,
@@ -126,6 +135,15 @@ impl RrtConfig {
             return Err(invalid(
                 "safety_m",
                 format!("must be a non-negative number, found {}", self.safety_m),
+            ));
+        }
+        if !(self.boom_safety_m >= 0.0 && self.boom_safety_m.is_finite()) {
+            return Err(invalid(
+                "boom_safety_m",
+                format!(
+                    "must be a non-negative number, found {}",
+                    self.boom_safety_m
+                ),
             ));
         }
         if !(self.below_m >= 0.0 && self.below_m.is_finite()) {

@@ -36,6 +36,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod boom;
 pub mod config;
 pub mod load;
 pub mod nn;
@@ -48,9 +49,10 @@ pub mod space;
 pub mod tree;
 pub mod validity;
 
+pub use boom::{BoomContact, BoomItem, BoomModel};
 pub use config::{ConfigError, RrtConfig};
 pub use load::{LoadModel, LoadPart};
 pub use planner::{RrtError, RrtStar, Termination};
 pub use problem::{ProblemDefinition, ProblemError};
 pub use result::{CostSample, RrtOutcome, RrtSolution, RrtStats};
-pub use validity::{SetupError, SpaceInformation, ValidityChecker};
+pub use validity::{Margins, SetupError, SpaceInformation, ValidityChecker};

@@ -36,7 +36,7 @@ use crate::result::{CostSample, RrtOutcome, RrtSolution, RrtStats, polyline_leng
 use crate::shortcut::shortcut;
 use crate::space::{InformedSet, TipSpace};
 use crate::tree::Tree;
-use crate::validity::{SetupError, SpaceInformation, ValidityChecker};
+use crate::validity::{Margins, SetupError, SpaceInformation, ValidityChecker};
 
 /// State-space dimension.
 const DIM: f64 = 3.0;
@@ -105,13 +105,14 @@ impl RrtStar {
             Some(s) if Arc::ptr_eq(&s.scenario, scenario) => s,
             _ => {
                 let margin = self.config.swing_margin_for(scenario)?;
-                let checker = ValidityChecker::new(
-                    scenario,
-                    margin,
-                    self.config.below_m,
-                    self.config.safety_m,
-                    self.config.reach_tolerance_m,
-                )?;
+                let margins = Margins {
+                    swing_m: margin,
+                    below_m: self.config.below_m,
+                    safety_m: self.config.safety_m,
+                    boom_safety_m: self.config.check_crane.then_some(self.config.boom_safety_m),
+                };
+                let checker =
+                    ValidityChecker::new(scenario, margins, self.config.reach_tolerance_m)?;
                 Setup {
                     scenario: Arc::clone(scenario),
                     checker,

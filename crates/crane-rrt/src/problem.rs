@@ -19,11 +19,14 @@
 //!   everything. Where the envelope is clear at the goal itself there is no descent.
 //!
 //! The goal itself must be within the reach and clear with the swing margin and the
-//! safety distance (no downward margin). Starts and goals that fail are reported.
+//! safety distance (no downward margin), and the crane's structure must keep its safety
+//! distance on the lift, at the goal and on the descent. Starts and goals that fail are
+//! reported with the item in the way and how far into it the load or the crane reaches.
 
 use crane_core::Task;
 use glamx::DVec3;
 
+use crate::boom::{BoomContact, BoomItem};
 use crate::validity::ValidityChecker;
 
 /// Spacing of the heights tried for a derived lift or descent (m).
@@ -82,14 +85,34 @@ fn clear_height(checker: &ValidityChecker, base: DVec3, from_m: f64) -> Option<f
         })
 }
 
-/// What the envelope at `tip` touches, for messages.
+/// What the envelope at `tip` touches and how deep, for messages.
 fn blocker(checker: &ValidityChecker, tip: DVec3) -> String {
-    checker
-        .collision_at(&checker.envelope, tip, None)
-        .map_or_else(
-            || "the reach".to_string(),
-            |id| checker.name(id).to_string(),
-        )
+    match checker.collision_at(&checker.envelope, tip, None) {
+        Some(id) => format!(
+            "`{}`, {:.2} m into it",
+            checker.name(id),
+            checker.depth(&checker.envelope, tip, id)
+        ),
+        None if !checker.space.reach.contains(tip) => "the reach".to_string(),
+        None => match checker.boom_contact_at(tip) {
+            Some(c) => boom_words(checker, &c),
+            None => "nothing".to_string(),
+        },
+    }
+}
+
+/// A crane contact in words.
+fn boom_words(checker: &ValidityChecker, c: &BoomContact) -> String {
+    let what = match c.item {
+        BoomItem::Scene(id) => format!("`{}`", checker.name(id)),
+        BoomItem::Load(part) => format!("the {part}"),
+    };
+    format!(
+        "the crane's {} is {:.2} m from {what} (it keeps {:.2} m)",
+        c.link,
+        c.distance_m,
+        checker.boom.as_ref().map_or(0.0, |b| b.safety_m)
+    )
 }
 
 impl ProblemDefinition {
@@ -127,7 +150,7 @@ impl ProblemDefinition {
         let descent_m = clear_height(checker, goal, 0.0).ok_or_else(|| {
             ProblemError::InvalidGoal(format!(
                 "the load with its swing and downward margins is blocked at every height up \
-                 to {MAX_RAISE_M} m over the target (at the lowest by `{}`)",
+                 to {MAX_RAISE_M} m over the target (at the lowest by {})",
                 blocker(checker, goal)
             ))
         })?;
@@ -167,8 +190,16 @@ fn check_start(
     }
     if let Some(id) = checker.collision_at(&checker.envelope, start, None) {
         return Err(ProblemError::InvalidStart(format!(
-            "the lifted load with its swing and downward margins touches `{}`",
-            checker.name(id)
+            "the lifted load with its swing and downward margins touches `{}`, {:.2} m \
+             into it",
+            checker.name(id),
+            checker.depth(&checker.envelope, start, id)
+        )));
+    }
+    if let Some(c) = checker.boom_contact(rest, start) {
+        return Err(ProblemError::InvalidStart(format!(
+            "on the lift off the start surface, {}",
+            boom_words(checker, &c)
         )));
     }
     Ok(())
@@ -182,8 +213,15 @@ fn check_goal(checker: &ValidityChecker, goal: DVec3) -> Result<(), ProblemError
     }
     if let Some(id) = checker.collision_at(&checker.swing, goal, None) {
         return Err(ProblemError::InvalidGoal(format!(
-            "the load over the target with its swing margin touches `{}`",
-            checker.name(id)
+            "the load over the target with its swing margin touches `{}`, {:.2} m into it",
+            checker.name(id),
+            checker.depth(&checker.swing, goal, id)
+        )));
+    }
+    if let Some(c) = checker.boom_contact_at(goal) {
+        return Err(ProblemError::InvalidGoal(format!(
+            "with the load over the target, {}",
+            boom_words(checker, &c)
         )));
     }
     Ok(())
@@ -203,6 +241,12 @@ fn check_descent(
         return Err(ProblemError::InvalidGoal(format!(
             "the load descending onto the target hits `{}`",
             checker.name(id)
+        )));
+    }
+    if let Some(c) = checker.boom_contact(pre_goal, goal) {
+        return Err(ProblemError::InvalidGoal(format!(
+            "on the descent onto the target, {}",
+            boom_words(checker, &c)
         )));
     }
     Ok(())

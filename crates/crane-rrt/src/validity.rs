@@ -11,6 +11,9 @@
 //!   sampled: an obstacle of any thickness is found.
 //! - Candidates come from the scene's BVH, queried with the part's (swept) box; the
 //!   unbounded ground half-space is always tested.
+//! - The crane's column, boom and extension at the state's inverse-kinematics pose must
+//!   keep the boom safety distance from obstacles and environment, at states and along
+//!   edges ([`crate::boom`]).
 
 use crane_core::Scenario;
 use glamx::{DVec3, Vec3};
@@ -18,6 +21,7 @@ use parry3d::bounding_volume::BoundingVolume;
 use parry3d::query::{self, ShapeCastOptions};
 use parry3d::shape::HalfSpace;
 
+use crate::boom::{BoomContact, BoomModel};
 use crate::load::{LoadError, LoadModel, LoadPart};
 use crate::scene::{Obstacle, SceneIndex};
 use crate::space::TipSpace;
@@ -56,6 +60,9 @@ pub struct ValidityChecker {
     /// The load as the simulation builds it: for the lift off the start surface and for
     /// clearance.
     pub exact: LoadModel,
+    /// The crane's moving parts, checked against obstacles, environment and the load;
+    /// `None` when the crane is not checked.
+    pub boom: Option<BoomModel>,
     /// The reach and the sampling box.
     pub space: TipSpace,
     /// Edges may leave the reach by less than this (m).
@@ -72,20 +79,25 @@ fn cast_options() -> ShapeCastOptions {
 }
 
 impl ValidityChecker {
-    /// Builds the checker for `scenario` with a swing margin, a downward margin and a
-    /// safety distance (m).
+    /// Builds the checker for `scenario` with a swing margin, a downward margin, the
+    /// load's and the crane's safety distances (m).
     pub fn new(
         scenario: &Scenario,
-        swing_margin_m: f64,
-        below_m: f64,
-        safety_m: f64,
+        margins: Margins,
         reach_tolerance_m: f64,
     ) -> Result<ValidityChecker, SetupError> {
+        let Margins {
+            swing_m: swing_margin_m,
+            below_m,
+            safety_m,
+            boom_safety_m,
+        } = margins;
         let scene = SceneIndex::new(&scenario.scene);
         let envelope = LoadModel::envelope(scenario, swing_margin_m, below_m, safety_m)?;
         let swing = LoadModel::envelope(scenario, swing_margin_m, 0.0, safety_m)?;
         let guarded = LoadModel::envelope(scenario, 0.0, 0.0, safety_m)?;
         let exact = LoadModel::exact(scenario);
+        let boom = boom_safety_m.map(|m| BoomModel::new(&scenario.crane, &guarded, m));
         let floor = ground_height(&scene) + envelope.bottom_depth_m;
         let space = TipSpace::new(&scenario.crane, floor);
         let checker = ValidityChecker {
@@ -94,6 +106,7 @@ impl ValidityChecker {
             swing,
             guarded,
             exact,
+            boom,
             space,
             reach_tolerance_m,
         };
@@ -205,18 +218,33 @@ impl ValidityChecker {
     }
 
     /// Whether the tip at `tip` is a valid state: within the reach, the envelope (swing
-    /// and downward margins) clear.
+    /// and downward margins) clear, the crane's structure clear.
     pub fn state_valid(&self, tip: DVec3) -> bool {
-        self.space.reach.contains(tip) && self.collision_at(&self.envelope, tip, None).is_none()
+        self.space.reach.contains(tip)
+            && self.collision_at(&self.envelope, tip, None).is_none()
+            && self.boom_contact_at(tip).is_none()
     }
 
     /// Whether the straight motion from `a` to `b` is valid: within the reach all along,
-    /// the envelope swept along it clear of everything.
+    /// the envelope swept along it clear of everything, the crane's structure clear.
     pub fn motion_valid(&self, a: DVec3, b: DVec3) -> bool {
         self.space
             .reach
             .segment_inside(a, b, self.reach_tolerance_m)
             && self.swept_collision(&self.envelope, a, b, None).is_none()
+            && self.boom_contact(a, b).is_none()
+    }
+
+    /// Where the crane's structure comes within its safety distance of an item as the
+    /// tip moves straight from `a` to `b`.
+    pub fn boom_contact(&self, a: DVec3, b: DVec3) -> Option<BoomContact> {
+        self.boom.as_ref()?.swept_contact(&self.scene, a, b)
+    }
+
+    /// Where the crane's structure is within its safety distance of an item with the tip
+    /// at `tip`.
+    pub fn boom_contact_at(&self, tip: DVec3) -> Option<BoomContact> {
+        self.boom.as_ref()?.contact_at(&self.scene, tip)
     }
 
     /// Distance from `model` at `tip` to the nearest item, `skip` excepted; items
@@ -241,6 +269,23 @@ impl ValidityChecker {
         best
     }
 
+    /// How far `model` at `tip` reaches into item `id`: the largest penetration depth
+    /// over its parts, 0 where they only touch (m).
+    pub fn depth(&self, model: &LoadModel, tip: DVec3, id: u32) -> f64 {
+        let o = &self.scene.obstacles[id as usize];
+        model
+            .parts
+            .iter()
+            .filter_map(|part| {
+                let pose = part.pose_at(tip);
+                query::contact(&pose, part.shape.as_ref(), &o.pose, o.shape.as_ref(), 0.0)
+                    .ok()
+                    .flatten()
+                    .map(|c| f64::from(-c.dist).max(0.0))
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// The name of item `id`.
     pub fn name(&self, id: u32) -> &str {
         &self.scene.obstacles[id as usize].name
@@ -259,6 +304,20 @@ fn ground_height(scene: &SceneIndex) -> f64 {
             (n.z > 0.999).then(|| f64::from(o.pose.translation.z))
         })
         .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The distances a [`ValidityChecker`] keeps (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Margins {
+    /// Sideways inflation of the load for its swing, at the payload's depth.
+    pub swing_m: f64,
+    /// Downward extension of the hook and payload.
+    pub below_m: f64,
+    /// Distance kept between the inflated load and every item.
+    pub safety_m: f64,
+    /// Distance kept between the crane's structure and obstacles, environment and the
+    /// load; `None` to leave the crane unchecked.
+    pub boom_safety_m: Option<f64>,
 }
 
 /// A [`ValidityChecker`] for one search, counting the checks made.
@@ -309,7 +368,13 @@ mod tests {
     fn checker() -> ValidityChecker {
         let s = Scenario::by_name("loading_fence").expect("scenario");
         let margin = s.rope.length_m * s.limits.theta_thr_rad().sin();
-        ValidityChecker::new(&s, margin, 0.3, 0.02, 1e-3).expect("checker")
+        let margins = Margins {
+            swing_m: margin,
+            below_m: 0.3,
+            safety_m: 0.02,
+            boom_safety_m: Some(0.1),
+        };
+        ValidityChecker::new(&s, margins, 1e-3).expect("checker")
     }
 
     /// The swept test finds every contact that states sampled every 5 mm along the edge

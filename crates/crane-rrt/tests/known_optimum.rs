@@ -70,6 +70,8 @@ fn config(seed: u64) -> RrtConfig {
     RrtConfig {
         swing_margin_m: Some(0.0),
         safety_m: SAFETY,
+        // The wall runs through the crane: the problem is the load's alone.
+        check_crane: false,
         seed,
         ..RrtConfig::default()
     }

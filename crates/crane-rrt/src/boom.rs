@@ -1,0 +1,265 @@
+//! The crane's own structure against the scene: the column, boom and extension (the
+//! URDF's collision geometry) at the joint positions that put the tip at a state, as the
+//! simulation checks them: against obstacles and environment (not the truck it stands
+//! on, nor the ground), and against the hook and the payload hanging straight from the tip
+//! (dilated by the load's safety distance; the boom safety distance covers their small
+//! swing under the controllers), which a steep luff can bring under the boom.
+//!
+//! - A state (tip) is clear when, at the inverse-kinematics pose of the tip, every crane
+//!   part is more than the boom safety distance from every such item.
+//! - A motion (straight tip edge) is checked by conservative advancement: at a pose
+//!   whose distance to the scene is `d`, any pose that no point of the crane reaches by
+//!   moving more than `d - safety` is clear too. The joints between two poses are taken
+//!   as linearly interpolated; a point at distance `r` from the slew axis, `l` from the
+//!   luff pivot, on the extension or not, then moves at most
+//!   `r |d slew| + l |d luff| + |d telescope|` (the last only on the extension), with
+//!   `r` and `l` the largest over the part and both poses; relative to the hanging load,
+//!   which translates with the tip, the tip's step is added. Each step goes to the
+//!   farthest tip along the edge (halving, at most `MAX_STEP_M` of tip motion) whose
+//!   bound is within the allowed distance. Steps are short where the crane is near
+//!   something, so the inverse kinematics' departure from linear joints is of second
+//!   order there.
+
+use crane_core::geometry::{link_shape, pose3};
+use crane_core::{CraneSpec, JointPos, LinkFrame, SceneKind};
+use glamx::{DVec3, Pose3};
+use parry3d::bounding_volume::BoundingVolume;
+use parry3d::query;
+use parry3d::shape::SharedShape;
+
+use crate::load::{LoadModel, LoadPart};
+use crate::scene::SceneIndex;
+
+/// The longest tip step of the conservative advancement (m).
+pub const MAX_STEP_M: f64 = 0.5;
+
+/// A pose whose clearance exceeds the safety distance by less than this is taken as in
+/// contact: the advancement would need ever shorter steps to pass it (m).
+pub const MIN_GAP_M: f64 = 1e-3;
+
+/// One collision element of a moving crane link.
+#[derive(Clone)]
+pub struct BoomPart {
+    /// The link's name (what a contact reports).
+    pub link: String,
+    /// The frame it rides on.
+    pub frame: LinkFrame,
+    /// Its pose in that frame.
+    pub local: Pose3,
+    /// Its shape.
+    pub shape: SharedShape,
+    /// Largest distance of a point of the part from its frame's origin (m).
+    pub reach_m: f64,
+}
+
+impl std::fmt::Debug for BoomPart {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BoomPart")
+            .field("link", &self.link)
+            .field("frame", &self.frame)
+            .field("reach_m", &self.reach_m)
+            .finish()
+    }
+}
+
+/// What a crane part comes too close to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoomItem {
+    /// A scene item, by id.
+    Scene(u32),
+    /// A part of the hanging load (`hook`, `payload`).
+    Load(&'static str),
+}
+
+/// A crane part that comes too close to a scene item or to the load.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoomContact {
+    /// The crane link.
+    pub link: String,
+    /// What it comes close to.
+    pub item: BoomItem,
+    /// The tip at which it happens (m).
+    pub tip: DVec3,
+    /// The part's distance to the item there: 0 when they overlap (m).
+    pub distance_m: f64,
+}
+
+/// The crane's moving parts and the items they must avoid.
+#[derive(Debug, Clone)]
+pub struct BoomModel {
+    crane: CraneSpec,
+    /// The crane's moving collision elements.
+    pub parts: Vec<BoomPart>,
+    /// The hook and the payload relative to the tip, as the crane must avoid them.
+    pub load: Vec<LoadPart>,
+    /// Distance kept between every part and every item (m).
+    pub safety_m: f64,
+}
+
+fn checked(kind: SceneKind) -> bool {
+    matches!(kind, SceneKind::Obstacle | SceneKind::Environment)
+}
+
+impl BoomModel {
+    /// The moving parts of `crane`, kept `safety_m` from the obstacles and environment
+    /// and from the hook and payload of `load`.
+    pub fn new(crane: &CraneSpec, load: &LoadModel, safety_m: f64) -> BoomModel {
+        let parts = crane
+            .shapes
+            .iter()
+            .filter(|s| s.frame != LinkFrame::Truck)
+            .map(|s| {
+                let (shape, fix) = link_shape(&s.shape);
+                let p = pose3(&s.pose);
+                let local = Pose3::from_parts(p.translation, p.rotation * fix);
+                let aabb = shape.compute_local_aabb();
+                let reach_m = f64::from(local.translation.length() + aabb.half_extents().length());
+                BoomPart {
+                    link: s.link.clone(),
+                    frame: s.frame,
+                    local,
+                    shape,
+                    reach_m,
+                }
+            })
+            .collect();
+        BoomModel {
+            crane: crane.clone(),
+            parts,
+            load: load
+                .parts
+                .iter()
+                .filter(|p| p.name != "rope")
+                .cloned()
+                .collect(),
+            safety_m,
+        }
+    }
+
+    /// The joints that put the tip at `tip`, the slew nearest to `slew_ref`.
+    pub fn joints(&self, tip: DVec3, slew_ref: f64) -> JointPos {
+        self.crane.ik(tip, slew_ref).joints
+    }
+
+    /// The nearest crane part and item at joints `q` and their distance, if nearer than
+    /// `bound_m` (m).
+    fn nearest(
+        &self,
+        scene: &SceneIndex,
+        q: &JointPos,
+        tip: DVec3,
+        bound_m: f64,
+    ) -> Option<BoomContact> {
+        let poses = self.crane.poses(q);
+        let mut best: Option<BoomContact> = None;
+        for part in &self.parts {
+            let pose = pose3(&poses.frame(part.frame)) * part.local;
+            let limit = best.as_ref().map_or(bound_m, |b| b.distance_m);
+            let probe = part
+                .shape
+                .compute_aabb(&pose)
+                .loosened(limit.clamp(0.0, 1.0e5) as f32);
+            let mut consider =
+                |item: BoomItem, other: &Pose3, shape: &dyn parry3d::shape::Shape| {
+                    let d = query::distance(&pose, part.shape.as_ref(), other, shape)
+                        .map_or(0.0, |d| f64::from(d.distance));
+                    if d < best.as_ref().map_or(bound_m, |b| b.distance_m) {
+                        best = Some(BoomContact {
+                            link: part.link.clone(),
+                            item,
+                            tip,
+                            distance_m: d,
+                        });
+                    }
+                };
+            scene.any_candidate(&probe, |id| {
+                let o = &scene.obstacles[id as usize];
+                if checked(o.kind) {
+                    consider(BoomItem::Scene(id), &o.pose, o.shape.as_ref());
+                }
+                false
+            });
+            for l in &self.load {
+                if l.aabb_at(tip).intersects(&probe) {
+                    consider(BoomItem::Load(l.name), &l.pose_at(tip), l.shape.as_ref());
+                }
+            }
+        }
+        best
+    }
+
+    /// The distance from the crane at `q` to the nearest checked item, `bound_m` where
+    /// none is nearer (m).
+    pub fn clearance(&self, scene: &SceneIndex, tip: DVec3, bound_m: f64) -> f64 {
+        let q = self.joints(tip, 0.0);
+        self.nearest(scene, &q, tip, bound_m)
+            .map_or(bound_m, |c| c.distance_m)
+    }
+
+    /// A part within the safety distance (plus [`MIN_GAP_M`]) of an item with the tip at
+    /// `tip`, if any.
+    pub fn contact_at(&self, scene: &SceneIndex, tip: DVec3) -> Option<BoomContact> {
+        let q = self.joints(tip, 0.0);
+        self.nearest(scene, &q, tip, self.safety_m + MIN_GAP_M)
+    }
+
+    /// An upper bound on how far any point of the crane moves between joints `a` and
+    /// `b` interpolated linearly (m).
+    pub fn displacement_bound(&self, a: &JointPos, b: &JointPos) -> f64 {
+        let (ds, dl, dt) = (
+            (b.slew_rad - a.slew_rad).abs(),
+            (b.luff_rad - a.luff_rad).abs(),
+            (b.boom_m - a.boom_m).abs(),
+        );
+        let pivot_r = self.crane.luff_origin.x.hypot(self.crane.luff_origin.y);
+        let ext = self.crane.telescope_origin_m + a.boom_m.max(b.boom_m);
+        self.parts
+            .iter()
+            .map(|p| match p.frame {
+                LinkFrame::Truck => 0.0,
+                LinkFrame::Column => ds * p.reach_m,
+                LinkFrame::Boom => ds * (pivot_r + p.reach_m) + dl * p.reach_m,
+                LinkFrame::Extension => {
+                    let l = ext + p.reach_m;
+                    ds * (pivot_r + l) + dl * l + dt
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The first contact (closer than the safety distance) as the tip moves straight
+    /// from `a` to `b`, by conservative advancement (see the module docs).
+    pub fn swept_contact(&self, scene: &SceneIndex, a: DVec3, b: DVec3) -> Option<BoomContact> {
+        let length = a.distance(b);
+        let mut t = 0.0;
+        let mut q = self.joints(a, 0.0);
+        let cap = self.safety_m + MAX_STEP_M * 4.0;
+        loop {
+            let tip = a.lerp(b, t);
+            let clear = self.nearest(scene, &q, tip, cap);
+            let d = clear.as_ref().map_or(cap, |c| c.distance_m);
+            if d <= self.safety_m + MIN_GAP_M {
+                return clear;
+            }
+            if t >= 1.0 {
+                return None;
+            }
+            let allowed = d - self.safety_m;
+            let mut dt = if length > 0.0 {
+                (MAX_STEP_M / length).min(1.0 - t)
+            } else {
+                1.0 - t
+            };
+            let next = loop {
+                let q_next = self.joints(a.lerp(b, t + dt), q.slew_rad);
+                let moved = self.displacement_bound(&q, &q_next) + dt * length;
+                if moved <= allowed || dt < 1e-9 {
+                    break q_next;
+                }
+                dt *= 0.5;
+            };
+            t = (t + dt).min(1.0);
+            q = next;
+        }
+    }
+}
