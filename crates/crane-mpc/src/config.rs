@@ -90,11 +90,36 @@ fn read_table<T: for<'de> Deserialize<'de> + Default>(
     }
 }
 
+/// How a reference path is timed (see [`ReferenceConfig::timing`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Timing {
+    /// Blended corners, the fastest timing within the joints' limits.
+    TimeOptimal,
+    /// Straight segments, capped tip speed and acceleration, slow corners.
+    Conservative,
+}
+
 /// How the reference path is made and time-parameterised (shared by the MPC and the
 /// tracker; `[planners.reference]`).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReferenceConfig {
+    /// How the path is timed: `time-optimal` (corners blended by `blend_m`, the fastest
+    /// timing under `joint_speed_fraction` and `joint_accel_fraction` of every joint's
+    /// limits, their path-curvature terms included, and the tip's horizontal
+    /// acceleration within `max_accel_m_s2`, the swing it asks of the controller) or `conservative` (straight segments,
+    /// tip speed and acceleration caps, the joints' limits scaled by `speed_fraction`
+    /// and `accel_fraction` along each direction, slow corners) (default:
+    /// time-optimal).
+    pub timing: Timing,
+    /// Largest distance of a blended corner from the path's corner (m) (default: 0.1).
+    pub blend_m: f64,
+    /// Fraction of each joint's speed limit the time-optimal timing uses (default: 0.9).
+    pub joint_speed_fraction: f64,
+    /// Fraction of each joint's acceleration limit the time-optimal timing uses
+    /// (default: 0.6).
+    pub joint_accel_fraction: f64,
     /// Clearance of the payload's bottom over the highest truck part under the direct
     /// path's crossing (m) (default: 0.5).
     pub clearance_m: f64,
@@ -105,14 +130,16 @@ pub struct ReferenceConfig {
     /// least this high over the target, so that the payload arrives from above with the
     /// crossing's swing damped (default: 0.5).
     pub final_descent_m: f64,
-    /// Fraction of each joint's speed limit the reference may use (default: 0.8).
+    /// Fraction of each joint's speed limit the conservative timing uses (default: 0.8).
     pub speed_fraction: f64,
-    /// Fraction of each joint's acceleration limit the reference may use (default: 0.5).
+    /// Fraction of each joint's acceleration limit the conservative timing uses
+    /// (default: 0.5).
     pub accel_fraction: f64,
-    /// Upper bound on the reference's tip speed (m/s) (default: 0.8).
+    /// Upper bound on the conservative timing's tip speed (m/s) (default: 0.8).
     pub max_speed_m_s: f64,
-    /// Upper bound on the reference's tip acceleration along the path (m/s^2)
-    /// (default: 0.25).
+    /// Upper bound on the tip's acceleration: along the path for the conservative
+    /// timing, horizontal for the time-optimal one (m/s^2; 0.25 is a steady lean of
+    /// 1.5 degrees) (default: 0.25).
     pub max_accel_m_s2: f64,
     /// Arc-length resolution of the time parameterisation (m) (default: 0.02).
     pub sample_m: f64,
@@ -121,6 +148,10 @@ pub struct ReferenceConfig {
 impl Default for ReferenceConfig {
     fn default() -> Self {
         ReferenceConfig {
+            timing: Timing::TimeOptimal,
+            blend_m: 0.1,
+            joint_speed_fraction: 0.9,
+            joint_accel_fraction: 0.6,
             clearance_m: 0.5,
             footprint_margin_m: 0.5,
             final_descent_m: 0.5,
@@ -154,6 +185,21 @@ impl ReferenceConfig {
         check_range(t, "max_speed_m_s", self.max_speed_m_s, 0.0, 10.0)?;
         check_range(t, "max_accel_m_s2", self.max_accel_m_s2, 0.0, 10.0)?;
         check_range(t, "sample_m", self.sample_m, 0.0, 0.5)?;
+        check_nonneg(t, "blend_m", self.blend_m)?;
+        check_range(
+            t,
+            "joint_speed_fraction",
+            self.joint_speed_fraction,
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            t,
+            "joint_accel_fraction",
+            self.joint_accel_fraction,
+            0.0,
+            1.0,
+        )?;
         Ok(())
     }
 }
@@ -211,9 +257,9 @@ pub struct MpcConfig {
     /// 1, then quadratically spaced to step N) and interpolated linearly between them
     /// (move blocking); M >= N decides every step (default: 8).
     pub knots: usize,
-    /// Weight of the tip's position error to the reference (1/m^2) (default: 10).
+    /// Weight of the tip's position error to the reference (1/m^2) (default: 40).
     pub w_position: f64,
-    /// Weight of the tip's velocity error to the reference (s^2/m^2) (default: 1).
+    /// Weight of the tip's velocity error to the reference (s^2/m^2) (default: 10).
     pub w_velocity: f64,
     /// Weight of the rope and payload swing angles (1/rad^2) (default: 2000).
     pub w_swing: f64,
@@ -251,8 +297,8 @@ impl Default for MpcConfig {
         MpcConfig {
             horizon: 30,
             knots: 8,
-            w_position: 10.0,
-            w_velocity: 1.0,
+            w_position: 40.0,
+            w_velocity: 10.0,
             w_swing: 2000.0,
             w_swing_rate: 200.0,
             w_accel: 1.0,

@@ -112,9 +112,10 @@ pub mod model;
 mod mpc;
 pub mod qp;
 pub mod reference;
+pub mod topp;
 mod track;
 
-pub use config::{ConfigError, MpcConfig, ReferenceConfig, TrackConfig};
+pub use config::{ConfigError, MpcConfig, ReferenceConfig, Timing, TrackConfig};
 pub use model::{Plane, PlaneState, SwingModel};
 pub use mpc::{MpcController, SolveCounts};
 pub use qp::{MpcQp, QpState, SolveStatus};

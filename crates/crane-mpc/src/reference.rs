@@ -4,7 +4,7 @@
 
 use crane_core::{CraneSpec, CtrlError, DVec3, Plan, Scenario, SceneKind, Task};
 
-use crate::config::ReferenceConfig;
+use crate::config::{ReferenceConfig, Timing};
 use crate::kin::inverse_jacobian;
 
 /// The operator's direct lift for `task`: the tip straight up from over the payload's
@@ -115,9 +115,15 @@ pub struct Reference {
 }
 
 impl Reference {
-    /// Time-parameterises the polyline through `waypoints` for the crane of `s`.
+    /// Time-parameterises the polyline through `waypoints` for the crane of `s`, as
+    /// `cfg.timing` says.
     ///
-    /// The speed at each point of the path is bounded by `cfg.speed_fraction` of every
+    /// Time-optimal: the corners are blended by `cfg.blend_m`, and the speed profile is
+    /// the fastest under `cfg.joint_speed_fraction` and `cfg.joint_accel_fraction` of
+    /// every joint's limits and with the tip's horizontal acceleration within
+    /// `cfg.max_accel_m_s2` ([`crate::topp`]).
+    ///
+    /// Conservative: the speed at each point of the path is bounded by `cfg.speed_fraction` of every
     /// joint's speed limit there (through the inverse Jacobian along the path's
     /// direction) and by `cfg.max_speed_m_s`; the acceleration along the path likewise
     /// by `cfg.accel_fraction` of the joints' acceleration limits and
@@ -156,8 +162,18 @@ impl Reference {
                 pts.push(*w);
             }
         }
-        let dt = s.limits.control_period_s;
         let crane = &s.crane;
+        if cfg.timing == Timing::TimeOptimal {
+            let nodes = crate::topp::blend_corners(&pts, cfg.blend_m, cfg.sample_m);
+            let limits = crate::topp::ToppLimits {
+                speed_fraction: cfg.joint_speed_fraction,
+                accel_fraction: cfg.joint_accel_fraction,
+                horizontal_accel_m_s2: cfg.max_accel_m_s2,
+            };
+            let speeds = crate::topp::time_optimal_speeds(crane, &nodes, &limits);
+            return Ok(Self::timed(nodes, speeds));
+        }
+        let dt = s.limits.control_period_s;
         // Nodes, with the direction of the segment that starts at each.
         let mut nodes = vec![pts[0]];
         let mut corner_speed = vec![0.0];
@@ -211,16 +227,23 @@ impl Reference {
             let ds = (nodes[j + 1] - nodes[j]).length();
             speeds[j] = speeds[j].min((speeds[j + 1] * speeds[j + 1] + 2.0 * amax[j] * ds).sqrt());
         }
+        Ok(Self::timed(nodes, speeds))
+    }
+
+    /// The reference through `nodes` with the speed `speeds[j]` at each, the
+    /// acceleration constant between two nodes.
+    fn timed(nodes: Vec<DVec3>, speeds: Vec<f64>) -> Reference {
+        let m = nodes.len();
         let mut times = vec![0.0; m];
-        for j in 0..m - 1 {
+        for j in 0..m.saturating_sub(1) {
             let ds = (nodes[j + 1] - nodes[j]).length();
             times[j + 1] = times[j] + 2.0 * ds / (speeds[j] + speeds[j + 1]).max(1e-9);
         }
-        Ok(Reference {
+        Reference {
             nodes,
             times,
             speeds,
-        })
+        }
     }
 
     /// The reference through a plan's waypoints, starting from `start_tip` (prepended
@@ -369,9 +392,12 @@ mod tests {
     }
 
     #[test]
-    fn time_parameterisation_respects_the_bounds_and_rests_at_the_ends() {
+    fn conservative_timing_respects_the_bounds_and_rests_at_the_ends() {
         let s = scenario("unloading_free");
-        let cfg = ReferenceConfig::default();
+        let cfg = ReferenceConfig {
+            timing: Timing::Conservative,
+            ..ReferenceConfig::default()
+        };
         for seed in 0..5 {
             let task = Task::sample(Arc::clone(&s), seed);
             let plan = direct_path(&task, &cfg);

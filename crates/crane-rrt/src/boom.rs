@@ -24,7 +24,7 @@ use crane_core::geometry::{link_shape, pose3};
 use crane_core::{CraneSpec, JointPos, LinkFrame, SceneKind};
 use glamx::{DVec3, Pose3};
 use parry3d::bounding_volume::BoundingVolume;
-use parry3d::query;
+use parry3d::query::{self, ClosestPoints};
 use parry3d::shape::SharedShape;
 
 use crate::load::{LoadModel, LoadPart};
@@ -161,9 +161,21 @@ impl BoomModel {
                 .loosened(limit.clamp(0.0, 1.0e5) as f32);
             let mut consider =
                 |item: BoomItem, other: &Pose3, shape: &dyn parry3d::shape::Shape| {
-                    let d = query::distance(&pose, part.shape.as_ref(), other, shape)
-                        .map_or(0.0, |d| f64::from(d.distance));
-                    if d < best.as_ref().map_or(bound_m, |b| b.distance_m) {
+                    // Closest points within the best so far only: a mesh's far
+                    // triangles are pruned by its hierarchy.
+                    let limit = best.as_ref().map_or(bound_m, |b| b.distance_m);
+                    let d = match query::closest_points(
+                        &pose,
+                        part.shape.as_ref(),
+                        other,
+                        shape,
+                        limit.min(1.0e5) as f32,
+                    ) {
+                        Ok(ClosestPoints::Intersecting) | Err(_) => 0.0,
+                        Ok(ClosestPoints::WithinMargin(p1, p2)) => f64::from(p1.distance(p2)),
+                        Ok(ClosestPoints::Disjoint) => f64::INFINITY,
+                    };
+                    if d < limit {
                         best = Some(BoomContact {
                             link: part.link.clone(),
                             item,
@@ -233,7 +245,7 @@ impl BoomModel {
         let length = a.distance(b);
         let mut t = 0.0;
         let mut q = self.joints(a, 0.0);
-        let cap = self.safety_m + MAX_STEP_M * 4.0;
+        let cap = self.safety_m + 4.0 * MAX_STEP_M;
         loop {
             let tip = a.lerp(b, t);
             let clear = self.nearest(scene, &q, tip, cap);
