@@ -195,10 +195,13 @@ fn five_episodes_write_tidy_csv_and_plots() {
         let kind = configs[p]["controller"]["kind"].as_str().expect("kind");
         let want = match p.rsplit('-').next() {
             Some("mpc") => "mpc",
-            Some("track") => "track",
+            Some("track" | "zvd") => "track",
             _ => "ppo",
         };
         assert_eq!(kind, want, "{p}");
+        if p.ends_with("-zvd") {
+            assert_eq!(configs[p]["controller"]["track"]["shaper"], "zvd", "{p}");
+        }
     }
 
     let mut plots = 0;

@@ -184,6 +184,16 @@ fn track(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildE
     Ok((Box::new(c), record))
 }
 
+/// The plain tracker through a ZVD input shaper (the scenario's `[planners.track]`
+/// otherwise).
+fn track_zvd(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError> {
+    let mut cfg = crane_mpc::TrackConfig::from_scenario(s)?;
+    cfg.shaper = crane_mpc::ShaperKind::Zvd;
+    let record = ControllerConfig::from_track(&cfg);
+    let c = crane_mpc::tracker(cfg)?;
+    Ok((Box::new(c), record))
+}
+
 fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, PathPlannerConfig), BuildError> {
     let cfg = crane_rrt::RrtConfig::from_scenario(s).and_then(|c| c.resolved(s))?;
     let record = PathPlannerConfig::RrtStar {
@@ -342,9 +352,19 @@ impl Registry {
                     |s| pair(false, mpc, s),
                 ),
                 e(
+                    "direct-zvd",
+                    "operator's direct path through a ZVD input shaper, proportional tip tracker",
+                    |s| pair(false, track_zvd, s),
+                ),
+                e(
                     "rrt-track",
                     "RRT* lift path (parry checks), proportional tip tracker",
                     |s| pair(true, track, s),
+                ),
+                e(
+                    "rrt-zvd",
+                    "RRT* lift path through a ZVD input shaper, proportional tip tracker",
+                    |s| pair(true, track_zvd, s),
                 ),
                 e(
                     "rrt-mpc",

@@ -211,6 +211,9 @@ pub struct TrackConfig {
     /// Proportional gain: the fraction of the tip's error to the reference commanded as
     /// the next tip increment (1/step) (default: 1.0).
     pub gain: f64,
+    /// Input shaper applied to the reference: `none`, `zv` or `zvd`
+    /// ([`crate::shaping`]) (default: none).
+    pub shaper: crate::shaping::ShaperKind,
     /// The reference (from `[planners.reference]`, not from this table; a record of
     /// the resolved config writes it beside this one, not inside).
     #[serde(skip)]
@@ -221,6 +224,7 @@ impl Default for TrackConfig {
     fn default() -> Self {
         TrackConfig {
             gain: 1.0,
+            shaper: crate::shaping::ShaperKind::None,
             reference: ReferenceConfig::default(),
         }
     }

@@ -112,6 +112,7 @@ pub mod model;
 mod mpc;
 pub mod qp;
 pub mod reference;
+pub mod shaping;
 pub mod topp;
 mod track;
 
@@ -120,6 +121,7 @@ pub use model::{Plane, PlaneState, SwingModel};
 pub use mpc::{MpcController, SolveCounts};
 pub use qp::{MpcQp, QpState, SolveStatus};
 pub use reference::{RefPoint, Reference, direct_path};
+pub use shaping::{Shaper, ShaperKind};
 pub use track::Tracker;
 
 /// The MPC controller (`direct-mpc` without a plan, `rrt-mpc` with one).

@@ -1,18 +1,21 @@
 //! The plain tracker: the same reference as the MPC, followed by a proportional tip
-//! controller with no swing suppression (the comparison baseline).
+//! controller with no swing feedback (the comparison baseline), optionally through an
+//! input shaper ([`crate::shaping`]), the industrial anti-sway.
 
 use crane_core::{Action, Controller, ControllerStats, CtrlError, Observation, Plan, Task};
 
 use crate::config::TrackConfig;
 use crate::reference::{Reference, direct_path};
+use crate::shaping::Shaper;
 
 /// A proportional tip controller on a time-parameterised reference, a [`Controller`]:
 /// each step it commands the tip increment `gain * (r(t + dt) - tip)`, `r(t + dt)` being
-/// the reference at the end of the coming control step.
+/// the (shaped) reference at the end of the coming control step.
 #[derive(Debug, Clone)]
 pub struct Tracker {
     cfg: TrackConfig,
     reference: Option<Reference>,
+    shaper: Option<Shaper>,
     dt: f64,
     stats: ControllerStats,
 }
@@ -24,6 +27,7 @@ impl Tracker {
         Ok(Tracker {
             cfg,
             reference: None,
+            shaper: None,
             dt: 0.1,
             stats: ControllerStats::default(),
         })
@@ -58,6 +62,7 @@ impl Controller for Tracker {
             start_tip,
             &self.cfg.reference,
         )?);
+        self.shaper = Shaper::for_scenario(self.cfg.shaper, s);
         self.dt = s.limits.control_period_s;
         Ok(())
     }
@@ -66,7 +71,11 @@ impl Controller for Tracker {
         self.stats.decisions += 1;
         match &self.reference {
             Some(r) => {
-                let goal = r.at(obs.time_s + self.dt).pos;
+                let t = obs.time_s + self.dt;
+                let goal = match &self.shaper {
+                    Some(shaper) => shaper.at(r, t).pos,
+                    None => r.at(t).pos,
+                };
                 Action::TipDelta((goal - obs.tip_pos) * self.cfg.gain)
             }
             None => {
