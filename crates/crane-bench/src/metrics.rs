@@ -153,6 +153,9 @@ pub struct EpisodeRecord {
     pub act_us_max: f64,
     /// Controller fallbacks (safe actions after failed solves).
     pub fallbacks: u64,
+    /// Steps up to the end or the first reach whose swing passed the plan's swing
+    /// envelope; `None` for planners whose plan assumes none.
+    pub envelope_exceeded_steps: Option<u32>,
     /// The episode's trace, kept for plots (not written to the CSV).
     pub trace: Vec<crane_sim::TraceSample>,
 }
@@ -290,6 +293,7 @@ impl EpisodeRecord {
             act_us_mean: s.act_us_mean,
             act_us_max: s.act_us_max,
             fallbacks: s.fallbacks,
+            envelope_exceeded_steps: s.envelope_exceeded_steps,
             trace: s.trace,
         }
     }
@@ -341,6 +345,9 @@ pub struct Summary {
     pub plan_ms_mean: f64,
     /// Mean decision time (us).
     pub act_us_mean: f64,
+    /// Of the episodes whose plan assumed a swing envelope, the share in which the swing
+    /// left it at least once (NaN when no plan assumed one).
+    pub envelope_exceeded_rate: f64,
 }
 
 /// The 95 % Wilson score interval of `k` successes in `n` trials.
@@ -427,6 +434,17 @@ impl Summary {
             max_swing_deg: quartiles(&swings),
             plan_ms_mean: mean(records.iter().map(|r| r.plan_ms)),
             act_us_mean: mean(records.iter().map(|r| r.act_us_mean)),
+            envelope_exceeded_rate: {
+                let with: Vec<u32> = records
+                    .iter()
+                    .filter_map(|r| r.envelope_exceeded_steps)
+                    .collect();
+                if with.is_empty() {
+                    f64::NAN
+                } else {
+                    with.iter().filter(|&&n| n > 0).count() as f64 / with.len() as f64
+                }
+            },
         }
     }
 

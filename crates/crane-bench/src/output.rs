@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::metrics::{EpisodeRecord, Summary};
 
 /// Column names of `episodes.csv`, in order (DESIGN.md, then the extras).
-pub const EPISODE_COLUMNS: [&str; 30] = [
+pub const EPISODE_COLUMNS: [&str; 31] = [
     "scenario",
     "planner",
     "episode",
@@ -37,10 +37,11 @@ pub const EPISODE_COLUMNS: [&str; 30] = [
     "payload_speed_m_s",
     "place_time_s",
     "place_time_ratio",
+    "envelope_exceeded_steps",
 ];
 
 /// Column names of `summary.csv`, in order.
-pub const SUMMARY_COLUMNS: [&str; 23] = [
+pub const SUMMARY_COLUMNS: [&str; 24] = [
     "scenario",
     "planner",
     "episodes",
@@ -64,6 +65,7 @@ pub const SUMMARY_COLUMNS: [&str; 23] = [
     "placement_ci_low",
     "placement_ci_high",
     "place_time_ratio_median",
+    "envelope_exceeded_rate",
 ];
 
 /// A number with `d` decimals; empty for NaN and infinities.
@@ -130,6 +132,8 @@ pub fn episodes_csv(records: &[EpisodeRecord]) -> std::io::Result<Vec<u8>> {
                 num(r.payload_speed_m_s, 4),
                 num(r.place_time_s, 2),
                 num(r.place_time_ratio(), 3),
+                r.envelope_exceeded_steps
+                    .map_or_else(String::new, |n| n.to_string()),
             ]
         }),
     )
@@ -164,6 +168,7 @@ pub fn summary_csv(summaries: &[Summary]) -> std::io::Result<Vec<u8>> {
                 num(s.placement_rate[1], 4),
                 num(s.placement_rate[2], 4),
                 num(s.place_time_ratio_median, 3),
+                num(s.envelope_exceeded_rate, 4),
             ]
         }),
     )

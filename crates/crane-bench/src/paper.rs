@@ -531,6 +531,7 @@ mod tests {
             max_swing_deg: [1.0, 1.0, 1.0],
             plan_ms_mean: 0.0,
             act_us_mean: 0.0,
+            envelope_exceeded_rate: f64::NAN,
         }
     }
 

@@ -194,8 +194,19 @@ fn track_zvd(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), Bu
     Ok((Box::new(c), record))
 }
 
-fn rrt(s: &Scenario) -> Result<(Box<dyn PathPlanner>, PathPlannerConfig), BuildError> {
-    let cfg = crane_rrt::RrtConfig::from_scenario(s).and_then(|c| c.resolved(s))?;
+/// RRT* as `[planners.rrt]` configures it; where that table leaves the swing margin
+/// unset and the controller bounds the swing (`swing_bound_deg`, the MPC's cone), the
+/// margin is the rope's sideways reach at that angle, so that the envelope is the one the
+/// controller keeps to rather than the episode's swing limit.
+fn rrt(
+    s: &Scenario,
+    swing_bound_deg: Option<f64>,
+) -> Result<(Box<dyn PathPlanner>, PathPlannerConfig), BuildError> {
+    let mut cfg = crane_rrt::RrtConfig::from_scenario(s)?;
+    if cfg.swing_margin_m.is_none() {
+        cfg.swing_margin_m = swing_bound_deg.map(|deg| s.rope.length_m * deg.to_radians().sin());
+    }
+    let cfg = cfg.resolved(s)?;
     let record = PathPlannerConfig::RrtStar {
         rrt: cfg.clone(),
         budget: RRT_BUDGET,
@@ -311,7 +322,14 @@ fn pair(
             },
         });
     }
-    let (planner, pcfg) = rrt(s)?;
+    let swing_bound_deg = match &ccfg {
+        ControllerConfig::Mpc { mpc, .. } => Some(
+            mpc.theta_max_deg
+                .unwrap_or_else(|| s.limits.theta_thr_rad().to_degrees()),
+        ),
+        _ => None,
+    };
+    let (planner, pcfg) = rrt(s, swing_bound_deg)?;
     Ok(PlannerPair {
         planner: Some(planner),
         budget: RRT_BUDGET,
@@ -539,8 +557,25 @@ mod tests {
             assert_eq!(read, pair.config, "{name}: {json}");
             read
         };
+        // Paired with the MPC, RRT*'s swing margin is the rope's reach at the MPC's cone;
+        // with the tracker, which bounds no swing, at the episode's swing limit.
+        let cone = mpc.theta_max_deg.expect("the MPC's cone").to_radians();
+        let rrt_mpc = crane_rrt::RrtConfig {
+            swing_margin_m: Some(s.rope.length_m * cone.sin()),
+            ..rrt.clone()
+        };
         let c = back("rrt-mpc");
         assert_eq!(c.controller.mpc(), Some(mpc.clone()));
+        assert_eq!(
+            c.path_planner,
+            Some(PathPlannerConfig::RrtStar {
+                rrt: rrt_mpc,
+                budget: RRT_BUDGET
+            })
+        );
+        assert_eq!(back("direct-mpc").controller.mpc(), Some(mpc));
+        let c = back("rrt-track");
+        assert_eq!(c.controller.track(), Some(track.clone()));
         assert_eq!(
             c.path_planner,
             Some(PathPlannerConfig::RrtStar {
@@ -548,10 +583,6 @@ mod tests {
                 budget: RRT_BUDGET
             })
         );
-        assert_eq!(back("direct-mpc").controller.mpc(), Some(mpc));
-        let c = back("rrt-track");
-        assert_eq!(c.controller.track(), Some(track.clone()));
-        assert!(c.path_planner.is_some());
         let c = back("direct-track");
         assert_eq!(c.controller.track(), Some(track));
         assert_eq!(c.path_planner, None);

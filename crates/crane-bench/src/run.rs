@@ -54,6 +54,7 @@ fn run_one(
         trace: true,
         clearance: true,
         settle: true,
+        swing_envelope_deg: None,
     };
     let (plan, plan_ms) = match pair.planner.as_mut() {
         Some(planner) => {

@@ -35,6 +35,7 @@ fn meta_json_holds_the_configs_the_scenario_builds() {
     assert_eq!(mpc.reference, track.reference);
     assert_eq!(mpc.reference.clearance_m, 0.6);
     assert!(rrt.swing_margin_m.is_some(), "resolved for the scenario");
+    let rope_m = s.rope.length_m;
 
     let out = std::env::temp_dir().join(format!("crane-bench-meta-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
@@ -71,11 +72,16 @@ fn meta_json_holds_the_configs_the_scenario_builds() {
     assert_eq!(c.path_planner, None);
     assert_eq!(c.controller.mpc(), Some(mpc.clone()));
     let c = read("rrt-mpc");
+    // Paired with the MPC, RRT*'s swing margin is the rope's reach at the MPC's cone.
+    let cone = mpc.theta_max_deg.expect("the MPC's cone").to_radians();
     assert_eq!(c.controller.mpc(), Some(mpc));
     assert_eq!(
         c.path_planner,
         Some(PathPlannerConfig::RrtStar {
-            rrt,
+            rrt: RrtConfig {
+                swing_margin_m: Some(rope_m * cone.sin()),
+                ..rrt
+            },
             budget: RRT_BUDGET
         })
     );

@@ -41,6 +41,9 @@ pub struct Plan {
     pub min_clearance_m: Option<f64>,
     /// Wall time spent planning (s).
     pub plan_time_s: f64,
+    /// The largest rope swing (deg) the plan's clearances allow for, if it assumes one:
+    /// the runner counts the steps in which the executed swing leaves it.
+    pub swing_envelope_deg: Option<f64>,
 }
 
 impl Plan {
@@ -52,6 +55,7 @@ impl Plan {
             length_m,
             min_clearance_m: None,
             plan_time_s: 0.0,
+            swing_envelope_deg: None,
         }
     }
 }

@@ -279,9 +279,10 @@ pub struct MpcConfig {
     pub speed_fraction: f64,
     /// Fraction of each joint's acceleration limit the plan may use (default: 0.8).
     pub accel_fraction: f64,
-    /// The swing-angle constraint (deg); `None` uses the scenario's `theta_thr_deg`
-    /// (default: None). 0 is accepted and makes the constraint set infeasible as soon
-    /// as the rope swings at all (used to test the fallback).
+    /// The swing-angle constraint (deg), the bound the MPC keeps the rope's swing within;
+    /// a path planner paired with the MPC sizes its swing envelope by it. `None` uses the
+    /// scenario's `theta_thr_deg` (default: 5). 0 is accepted and makes the constraint set
+    /// infeasible as soon as the rope swings at all (used to test the fallback).
     pub theta_max_deg: Option<f64>,
     /// Fraction of each joint's acceleration limit used to slow down after a failed
     /// solve (default: 0.5).
@@ -310,7 +311,7 @@ impl Default for MpcConfig {
             w_terminal: 5.0,
             speed_fraction: 0.95,
             accel_fraction: 0.8,
-            theta_max_deg: None,
+            theta_max_deg: Some(5.0),
             fallback_decel_fraction: 0.5,
             max_iter: 50,
             tolerance: 1e-7,

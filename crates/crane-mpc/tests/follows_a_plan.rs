@@ -45,6 +45,7 @@ fn both_controllers_follow_a_given_plan_to_the_target() {
         trace: true,
         clearance: false,
         settle: false,
+        swing_envelope_deg: None,
     };
     let mut mpc = direct_mpc(MpcConfig::default()).expect("mpc");
     let mut trk = tracker(TrackConfig::default()).expect("tracker");

@@ -135,7 +135,7 @@ impl RrtStar {
         let checker = self.checker_for(&task.scenario)?;
         let pd = match ProblemDefinition::new(task, checker, config.lift_m) {
             Ok(pd) => pd,
-            Err(e) => return Ok(invalid_problem(e, t0)),
+            Err(e) => return Ok(invalid_problem(e, t0, checker.envelope.swing_angle_rad)),
         };
         let rng = ChaCha8Rng::seed_from_u64(mix_seeds(config.seed, task.seed));
         let mut search = Search::new(&config, checker, &pd, rng, t0, budget);
@@ -153,7 +153,7 @@ impl PathPlanner for RrtStar {
     }
 }
 
-fn invalid_problem(e: ProblemError, t0: Instant) -> RrtSolution {
+fn invalid_problem(e: ProblemError, t0: Instant, swing_envelope_rad: f64) -> RrtSolution {
     let outcome = match e {
         ProblemError::InvalidStart(why) => RrtOutcome::InvalidStart(why),
         ProblemError::InvalidGoal(why) => RrtOutcome::InvalidGoal(why),
@@ -169,6 +169,7 @@ fn invalid_problem(e: ProblemError, t0: Instant) -> RrtSolution {
             total_s: s,
             ..RrtStats::default()
         },
+        swing_envelope_rad,
     }
 }
 
@@ -486,6 +487,7 @@ impl<'a> Search<'a> {
             length_m,
             min_clearance_m,
             stats: self.stats,
+            swing_envelope_rad: self.si.checker.envelope.swing_angle_rad,
         }
     }
 

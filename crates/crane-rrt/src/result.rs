@@ -86,6 +86,8 @@ pub struct RrtSolution {
     pub min_clearance_m: Option<f64>,
     /// Counters and timings.
     pub stats: RrtStats,
+    /// The swing angle the load's envelope allows for (rad).
+    pub swing_envelope_rad: f64,
 }
 
 impl RrtSolution {
@@ -98,6 +100,7 @@ impl RrtSolution {
                 length_m: self.length_m,
                 min_clearance_m: self.min_clearance_m,
                 plan_time_s: self.stats.total_s,
+                swing_envelope_deg: Some(self.swing_envelope_rad.to_degrees()),
             }),
             RrtOutcome::Approximate { distance_m } => Err(PlanError::NoPath(format!(
                 "the closest path found ends {distance_m:.3} m from the goal after {} iterations",

@@ -87,6 +87,10 @@ pub struct EpisodeSummary {
     /// The placement window, for an episode that reached the target with
     /// [`RunOptions::settle`] on.
     pub placement: Option<Placement>,
+    /// Control steps up to the end or the first reach in which the swing passed the
+    /// plan's swing envelope (`Plan::swing_envelope_deg`); `None` when the plan assumes
+    /// none.
+    pub envelope_exceeded_steps: Option<u32>,
     /// The trace, when asked for.
     pub trace: Vec<TraceSample>,
 }
@@ -107,6 +111,7 @@ impl EpisodeSummary {
             act_us_mean: 0.0,
             act_us_max: 0.0,
             fallbacks: 0,
+            envelope_exceeded_steps: None,
             placement: None,
             trace: Vec::new(),
         }
@@ -123,6 +128,9 @@ pub struct RunOptions {
     /// After reaching the target, go on for the scenario's placement window
     /// (`success.settle_s`) and judge the placement.
     pub settle: bool,
+    /// Count the steps whose swing passes this angle (deg): the plan's swing envelope
+    /// ([`run_task`] takes it from the plan).
+    pub swing_envelope_deg: Option<f64>,
 }
 
 /// Runs `ctrl` on `env` from its current (freshly reset) state until the episode ends.
@@ -138,6 +146,7 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     let payload_shape = scenario.payload.shape();
     let mut obs = env.observe();
     let mut s = EpisodeSummary::before_start(Outcome::Timeout, obs.distance_m);
+    s.envelope_exceeded_steps = opts.swing_envelope_deg.map(|_| 0);
     let mut sum_sq = 0.0;
     let mut act_total_us = 0.0;
     loop {
@@ -169,6 +178,9 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
         s.steps += 1;
         s.path_m += (st.obs.payload_pos - prev).length();
         s.max_swing_deg = s.max_swing_deg.max(st.info.max_swing_rad.to_degrees());
+        if let (Some(n), Some(e)) = (s.envelope_exceeded_steps.as_mut(), opts.swing_envelope_deg) {
+            *n += u32::from(st.info.max_swing_rad.to_degrees() > e);
+        }
         let swing = st.obs.swing.angle_rad.to_degrees();
         sum_sq += swing * swing;
         obs = st.obs;
@@ -293,5 +305,9 @@ pub fn run_task(
         };
         return EpisodeSummary::before_start(outcome, env.observe().distance_m);
     }
+    let opts = RunOptions {
+        swing_envelope_deg: plan.and_then(|p| p.swing_envelope_deg),
+        ..opts
+    };
     run_episode(env, ctrl, opts)
 }
