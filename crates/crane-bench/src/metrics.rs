@@ -348,6 +348,9 @@ pub struct Summary {
     /// Of the episodes whose plan assumed a swing envelope, the share in which the swing
     /// left it at least once (NaN when no plan assumed one).
     pub envelope_exceeded_rate: f64,
+    /// Median swing at the end (at the end of the placement window where there is one)
+    /// over the successful episodes (deg).
+    pub residual_swing_deg_median: f64,
 }
 
 /// The 95 % Wilson score interval of `k` successes in `n` trials.
@@ -434,6 +437,9 @@ impl Summary {
             max_swing_deg: quartiles(&swings),
             plan_ms_mean: mean(records.iter().map(|r| r.plan_ms)),
             act_us_mean: mean(records.iter().map(|r| r.act_us_mean)),
+            residual_swing_deg_median: quartiles(
+                &ok.iter().map(|r| r.residual_swing_deg).collect::<Vec<_>>(),
+            )[0],
             envelope_exceeded_rate: {
                 let with: Vec<u32> = records
                     .iter()

@@ -41,7 +41,7 @@ pub const EPISODE_COLUMNS: [&str; 31] = [
 ];
 
 /// Column names of `summary.csv`, in order.
-pub const SUMMARY_COLUMNS: [&str; 24] = [
+pub const SUMMARY_COLUMNS: [&str; 25] = [
     "scenario",
     "planner",
     "episodes",
@@ -66,6 +66,7 @@ pub const SUMMARY_COLUMNS: [&str; 24] = [
     "placement_ci_high",
     "place_time_ratio_median",
     "envelope_exceeded_rate",
+    "residual_swing_deg_median",
 ];
 
 /// A number with `d` decimals; empty for NaN and infinities.
@@ -169,6 +170,7 @@ pub fn summary_csv(summaries: &[Summary]) -> std::io::Result<Vec<u8>> {
                 num(s.placement_rate[2], 4),
                 num(s.place_time_ratio_median, 3),
                 num(s.envelope_exceeded_rate, 4),
+                num(s.residual_swing_deg_median, 4),
             ]
         }),
     )

@@ -532,6 +532,7 @@ mod tests {
             plan_ms_mean: 0.0,
             act_us_mean: 0.0,
             envelope_exceeded_rate: f64::NAN,
+            residual_swing_deg_median: f64::NAN,
         }
     }
 
