@@ -19,6 +19,13 @@
 //!   bound is within the allowed distance. Steps are short where the crane is near
 //!   something, so the inverse kinematics' departure from linear joints is of second
 //!   order there.
+//! - Items that no pose of the crane comes within the safety distance of (the scanned
+//!   terrain under and beyond the reach, say) are left out once, when the model is built:
+//!   every part at every joint position within the limits lies inside a cylinder about
+//!   the slew axis (the radius from each part's box corners, the height range from the
+//!   corners' heights over the luff range, sampled finely and widened by the sampling's
+//!   error bound), and an item farther than the safety distance from that cylinder is
+//!   never checked.
 
 use crane_core::geometry::{link_shape, pose3};
 use crane_core::{CraneSpec, JointPos, LinkFrame, SceneKind};
@@ -94,16 +101,86 @@ pub struct BoomModel {
     pub load: Vec<LoadPart>,
     /// Distance kept between every part and every item (m).
     pub safety_m: f64,
+    /// Per scene item: whether the crane is checked against it (obstacles and
+    /// environment that its workspace comes within the safety distance of).
+    relevant: Vec<bool>,
 }
 
 fn checked(kind: SceneKind) -> bool {
     matches!(kind, SceneKind::Obstacle | SceneKind::Environment)
 }
 
+/// A cylinder about the slew axis holding every part of the crane at every joint
+/// position within the limits: its pose and shape (see the module docs).
+fn workspace(crane: &CraneSpec, parts: &[BoomPart]) -> (Pose3, parry3d::shape::Cylinder) {
+    const SAMPLES: usize = 2000;
+    let (lo, hi) = (crane.luff.lower, crane.luff.upper);
+    let pivot = crane.slew_origin.z + crane.luff_origin.z;
+    let pivot_r = crane.luff_origin.x.hypot(crane.luff_origin.y);
+    let (mut z_min, mut z_max, mut radius) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    for p in parts {
+        let b = p.shape.compute_aabb(&p.local);
+        let (mn, mx) = (b.mins.as_dvec3(), b.maxs.as_dvec3());
+        let shift = match p.frame {
+            LinkFrame::Extension => [
+                crane.telescope_origin_m + crane.telescope.lower,
+                crane.telescope_origin_m + crane.telescope.upper,
+            ],
+            _ => [0.0, 0.0],
+        };
+        let xs = [mn.x + shift[0], mx.x + shift[1]];
+        let corners = xs.iter().flat_map(|&x| {
+            [mn.y, mx.y]
+                .into_iter()
+                .flat_map(move |y| [mn.z, mx.z].map(|z| DVec3::new(x, y, z)))
+        });
+        for c in corners {
+            match p.frame {
+                LinkFrame::Truck => {}
+                LinkFrame::Column => {
+                    z_min = z_min.min(crane.slew_origin.z + c.z);
+                    z_max = z_max.max(crane.slew_origin.z + c.z);
+                    radius = radius.max(c.x.hypot(c.y));
+                }
+                LinkFrame::Boom | LinkFrame::Extension => {
+                    // Height over the pivot at luff l: x sin l + z cos l, whose rate in
+                    // l is at most |(x, z)|: samples spaced dl miss at most |(x, z)| dl / 2.
+                    let dl = (hi - lo) / SAMPLES as f64;
+                    let slack = c.x.hypot(c.z) * dl * 0.5 + 1e-3;
+                    for k in 0..=SAMPLES {
+                        let l = lo + dl * k as f64;
+                        let h = c.x * l.sin() + c.z * l.cos();
+                        z_min = z_min.min(pivot + h - slack);
+                        z_max = z_max.max(pivot + h + slack);
+                    }
+                    radius = radius.max(pivot_r + c.length());
+                }
+            }
+        }
+    }
+    let centre = DVec3::new(
+        crane.slew_origin.x,
+        crane.slew_origin.y,
+        0.5 * (z_min + z_max),
+    );
+    let pose = pose3(&crane_core::crane::DPose {
+        rot: glamx::DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+        pos: centre,
+    });
+    // parry's cylinder is along its local y: turned onto the world's z.
+    let shape = parry3d::shape::Cylinder::new((0.5 * (z_max - z_min)) as f32, radius as f32);
+    (pose, shape)
+}
+
 impl BoomModel {
     /// The moving parts of `crane`, kept `safety_m` from the obstacles and environment
     /// and from the hook and payload of `load`.
-    pub fn new(crane: &CraneSpec, load: &LoadModel, safety_m: f64) -> BoomModel {
+    pub fn new(
+        crane: &CraneSpec,
+        scene: &SceneIndex,
+        load: &LoadModel,
+        safety_m: f64,
+    ) -> BoomModel {
         let parts = crane
             .shapes
             .iter()
@@ -122,10 +199,29 @@ impl BoomModel {
                     reach_m,
                 }
             })
+            .collect::<Vec<BoomPart>>();
+        let workspace = workspace(crane, &parts);
+        let relevant = scene
+            .obstacles
+            .iter()
+            .map(|o| {
+                checked(o.kind)
+                    && !matches!(
+                        query::closest_points(
+                            &workspace.0,
+                            &workspace.1,
+                            &o.pose,
+                            o.shape.as_ref(),
+                            (safety_m + MIN_GAP_M) as f32,
+                        ),
+                        Ok(ClosestPoints::Disjoint)
+                    )
+            })
             .collect();
         BoomModel {
             crane: crane.clone(),
             parts,
+            relevant,
             load: load
                 .parts
                 .iter()
@@ -134,6 +230,11 @@ impl BoomModel {
                 .collect(),
             safety_m,
         }
+    }
+
+    /// Whether the crane is checked against scene item `id` (see the module docs).
+    pub fn checks_item(&self, id: u32) -> bool {
+        self.relevant[id as usize]
     }
 
     /// The joints that put the tip at `tip`, the slew nearest to `slew_ref`.
@@ -186,7 +287,7 @@ impl BoomModel {
                 };
             scene.any_candidate(&probe, |id| {
                 let o = &scene.obstacles[id as usize];
-                if checked(o.kind) {
+                if self.relevant[id as usize] {
                     consider(BoomItem::Scene(id), &o.pose, o.shape.as_ref());
                 }
                 false
@@ -273,5 +374,67 @@ impl BoomModel {
             t = (t + dt).min(1.0);
             q = next;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crane_core::Scenario;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Every part at 2000 random joint positions within the limits lies inside the
+    /// workspace cylinder; the terrain far under and beyond the reach is left out, the
+    /// obstacles and the timber structure are checked.
+    #[test]
+    fn the_workspace_holds_the_crane_and_leaves_out_only_what_it_cannot_reach() {
+        let s = Scenario::by_name("unloading_fence").expect("scenario");
+        let scene = SceneIndex::new(&s.scene);
+        let load = LoadModel::exact(&s);
+        let model = BoomModel::new(&s.crane, &scene, &load, 0.1);
+        let (pose, cyl) = workspace(&s.crane, &model.parts);
+        let c = &s.crane;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..2000 {
+            let q = JointPos {
+                slew_rad: rng.random_range(c.slew.lower..c.slew.upper),
+                luff_rad: rng.random_range(c.luff.lower..=c.luff.upper),
+                boom_m: rng.random_range(c.telescope.lower..=c.telescope.upper),
+            };
+            let poses = c.poses(&q);
+            for p in &model.parts {
+                let world = pose3(&poses.frame(p.frame)) * p.local;
+                let inside = query::intersection_test(&world, p.shape.as_ref(), &pose, &cyl)
+                    .map(|r| r.intersecting)
+                    .unwrap_or(false);
+                assert!(inside, "{} at {q:?}", p.link);
+                // Contained, not only overlapping: the part's box corners are within.
+                let b = p.shape.compute_aabb(&world);
+                let local = |v: glamx::Vec3| pose.inverse_transform_point(v);
+                for v in [b.mins, b.maxs] {
+                    let l = local(v);
+                    assert!(
+                        l.y.abs() <= cyl.half_height + 1e-3,
+                        "{} at {q:?}: {l}",
+                        p.link
+                    );
+                }
+            }
+        }
+        let name = |id: usize| scene.obstacles[id].name.as_str();
+        let checked: Vec<&str> = (0..scene.len())
+            .filter(|&id| model.checks_item(id as u32))
+            .map(name)
+            .collect();
+        assert!(
+            checked.contains(&"fence") && checked.contains(&"timber_structure"),
+            "{checked:?}"
+        );
+        assert!(!checked.contains(&"scanned_ground"), "{checked:?}");
+        assert!(
+            !checked.contains(&"ground") && !checked.contains(&"bed"),
+            "{checked:?}"
+        );
     }
 }

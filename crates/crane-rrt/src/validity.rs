@@ -97,7 +97,7 @@ impl ValidityChecker {
         let swing = LoadModel::envelope(scenario, swing_margin_m, 0.0, safety_m)?;
         let guarded = LoadModel::envelope(scenario, 0.0, 0.0, safety_m)?;
         let exact = LoadModel::exact(scenario);
-        let boom = boom_safety_m.map(|m| BoomModel::new(&scenario.crane, &guarded, m));
+        let boom = boom_safety_m.map(|m| BoomModel::new(&scenario.crane, &scene, &guarded, m));
         let floor = ground_height(&scene) + envelope.bottom_depth_m;
         let space = TipSpace::new(&scenario.crane, floor);
         let checker = ValidityChecker {
