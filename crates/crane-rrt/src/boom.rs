@@ -346,7 +346,7 @@ impl BoomModel {
         let length = a.distance(b);
         let mut t = 0.0;
         let mut q = self.joints(a, 0.0);
-        let cap = self.safety_m + 4.0 * MAX_STEP_M;
+        let cap = self.safety_m + 2.0 * MAX_STEP_M;
         loop {
             let tip = a.lerp(b, t);
             let clear = self.nearest(scene, &q, tip, cap);
