@@ -178,7 +178,12 @@ fn mpc(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildErr
 }
 
 fn track(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError> {
-    let cfg = crane_mpc::TrackConfig::from_scenario(s)?;
+    tracker_with(crane_mpc::TrackConfig::from_scenario(s)?)
+}
+
+fn tracker_with(
+    cfg: crane_mpc::TrackConfig,
+) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError> {
     let record = ControllerConfig::from_track(&cfg);
     let c = crane_mpc::tracker(cfg)?;
     Ok((Box::new(c), record))
@@ -187,11 +192,10 @@ fn track(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildE
 /// The plain tracker through a ZVD input shaper (the scenario's `[planners.track]`
 /// otherwise).
 fn track_zvd(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError> {
-    let mut cfg = crane_mpc::TrackConfig::from_scenario(s)?;
-    cfg.shaper = crane_mpc::ShaperKind::Zvd;
-    let record = ControllerConfig::from_track(&cfg);
-    let c = crane_mpc::tracker(cfg)?;
-    Ok((Box::new(c), record))
+    tracker_with(crane_mpc::TrackConfig {
+        shaper: crane_mpc::ShaperKind::Zvd,
+        ..crane_mpc::TrackConfig::from_scenario(s)?
+    })
 }
 
 /// RRT* as `[planners.rrt]` configures it; where that table leaves the swing margin

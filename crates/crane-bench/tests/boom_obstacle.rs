@@ -9,10 +9,9 @@ use std::sync::Arc;
 
 use crane_bench::run::episode_task;
 use crane_bench::{Criterion, Registry, RunConfig, run_scenario};
-use crane_core::geometry::{link_shape, pose3};
+use crane_core::geometry::{link_collider, pose3};
 use crane_core::{Budget, LinkFrame, Scenario};
 use crane_rrt::{RrtOutcome, RrtStar};
-use glamx::Pose3;
 
 fn with_beam() -> Arc<Scenario> {
     let base = Scenario::shipped_dir().join("unloading_free.toml");
@@ -40,10 +39,8 @@ fn crane_distance(s: &Scenario, tip: glamx::DVec3, name: &str) -> f64 {
         .iter()
         .filter(|l| l.frame != LinkFrame::Truck)
         .map(|l| {
-            let (shape, fix) = link_shape(&l.shape);
-            let local = pose3(&l.pose);
-            let pose = pose3(&poses.frame(l.frame))
-                * Pose3::from_parts(local.translation, local.rotation * fix);
+            let (shape, local) = link_collider(l);
+            let pose = pose3(&poses.frame(l.frame)) * local;
             parry3d::query::distance(&pose, shape.as_ref(), &item.pose, item.shape.as_ref())
                 .map_or(0.0, |d| f64::from(d.distance))
         })

@@ -7,7 +7,7 @@ use std::path::Path;
 use glamx::{DVec3, EulerRot, Pose3, Quat, Vec3};
 use parry3d::shape::SharedShape;
 
-use crate::crane::{CraneSpec, DPose, LinkFrame, LinkGeometry};
+use crate::crane::{CraneSpec, DPose, LinkFrame, LinkGeometry, LinkShape};
 
 /// What a static item is, for filtering (the lidar sees obstacles and environment only).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -186,6 +186,17 @@ pub fn link_shape(g: &LinkGeometry) -> (SharedShape, Quat) {
     }
 }
 
+/// The parry shape of a crane link element and its pose in the link's frame (the
+/// element's pose with [`link_shape`]'s axis fix appended).
+pub fn link_collider(s: &LinkShape) -> (SharedShape, Pose3) {
+    let (shape, fix) = link_shape(&s.shape);
+    let base = pose3(&s.pose);
+    (
+        shape,
+        Pose3::from_parts(base.translation, base.rotation * fix),
+    )
+}
+
 /// The truck's fixed collision shapes, one item per URDF link (bed apart from the truck).
 pub fn truck_items(crane: &CraneSpec) -> Vec<SceneItem> {
     crane
@@ -193,14 +204,13 @@ pub fn truck_items(crane: &CraneSpec) -> Vec<SceneItem> {
         .iter()
         .filter(|s| s.frame == LinkFrame::Truck)
         .map(|s| {
-            let (shape, fix) = link_shape(&s.shape);
-            let base = pose3(&s.pose);
+            let (shape, pose) = link_collider(s);
             SceneItem {
                 name: s.link.clone(),
                 kind: SceneKind::Truck,
                 lidar_visible: false,
                 shape,
-                pose: Pose3::from_parts(base.translation, base.rotation * fix),
+                pose,
             }
         })
         .collect()

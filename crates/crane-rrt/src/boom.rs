@@ -27,7 +27,7 @@
 //!   error bound), and an item farther than the safety distance from that cylinder is
 //!   never checked.
 
-use crane_core::geometry::{link_shape, pose3};
+use crane_core::geometry::{link_collider, pose3};
 use crane_core::{CraneSpec, JointPos, LinkFrame, SceneKind};
 use glamx::{DVec3, Pose3};
 use parry3d::bounding_volume::BoundingVolume;
@@ -186,9 +186,7 @@ impl BoomModel {
             .iter()
             .filter(|s| s.frame != LinkFrame::Truck)
             .map(|s| {
-                let (shape, fix) = link_shape(&s.shape);
-                let p = pose3(&s.pose);
-                let local = Pose3::from_parts(p.translation, p.rotation * fix);
+                let (shape, local) = link_collider(s);
                 let aabb = shape.compute_local_aabb();
                 let reach_m = f64::from(local.translation.length() + aabb.half_extents().length());
                 BoomPart {
@@ -299,14 +297,6 @@ impl BoomModel {
             }
         }
         best
-    }
-
-    /// The distance from the crane at `q` to the nearest checked item, `bound_m` where
-    /// none is nearer (m).
-    pub fn clearance(&self, scene: &SceneIndex, tip: DVec3, bound_m: f64) -> f64 {
-        let q = self.joints(tip, 0.0);
-        self.nearest(scene, &q, tip, bound_m)
-            .map_or(bound_m, |c| c.distance_m)
     }
 
     /// A part within the safety distance (plus [`MIN_GAP_M`]) of an item with the tip at

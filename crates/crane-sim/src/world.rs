@@ -2,7 +2,7 @@
 //! moved by the actuator model; the rope links, hook and payload are dynamic bodies
 //! joined by spherical impulse joints; the static scene comes from crane-core.
 
-use crane_core::geometry::{link_shape, pose3};
+use crane_core::geometry::{link_collider, pose3};
 use crane_core::{CraneSpec, DVec3, JointPos, LinkFrame, Scenario};
 use rapier3d::prelude::*;
 
@@ -151,10 +151,9 @@ impl CraneWorld {
             crane_bodies[k] = h;
             for s in crane.shapes.iter().filter(|s| s.frame == *frame) {
                 let id = name_id(&mut names, &s.link);
-                let (shape, fix) = link_shape(&s.shape);
-                let local = pose3(&s.pose);
+                let (shape, local) = link_collider(s);
                 let collider = ColliderBuilder::new(shape)
-                    .position(Pose::from_parts(local.translation, local.rotation * fix))
+                    .position(local)
                     .user_data(id)
                     // Kinematic against fixed: contacts are computed, not resolved.
                     .active_collision_types(
