@@ -186,12 +186,18 @@ fn five_episodes_write_tidy_csv_and_plots() {
     assert!(meta["versions"]["rapier3d"].is_string());
     // Each planner's resolved configuration is an object that reads back as a
     // PlannerConfig: RRT* settings and budget for the rrt- entries, the controller's
-    // kind from the entry's name.
+    // kind from the entry's name; the jrrt- entries search in joint space.
     let configs = &meta["scenarios"][0]["planner_configs"];
     for p in &planners {
         let c: crane_bench::PlannerConfig = serde_json::from_value(configs[p].clone())
             .unwrap_or_else(|e| panic!("{p}: {e}: {}", configs[p]));
-        assert_eq!(c.path_planner.is_some(), p.starts_with("rrt-"), "{p}");
+        let planned = p.starts_with("rrt-") || p.starts_with("jrrt-");
+        assert_eq!(c.path_planner.is_some(), planned, "{p}");
+        if planned {
+            let space = &configs[p]["path_planner"]["rrt"]["space"];
+            let want = if p.starts_with('j') { "joint" } else { "tip" };
+            assert_eq!(space, want, "{p}: {}", configs[p]);
+        }
         let kind = configs[p]["controller"]["kind"].as_str().expect("kind");
         let want = match p.rsplit('-').next() {
             Some("mpc") => "mpc",

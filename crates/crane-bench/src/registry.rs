@@ -205,8 +205,12 @@ fn track_zvd(s: &Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), Bu
 fn rrt(
     s: &Scenario,
     swing_bound_deg: Option<f64>,
+    joint_space: bool,
 ) -> Result<(Box<dyn PathPlanner>, PathPlannerConfig), BuildError> {
     let mut cfg = crane_rrt::RrtConfig::from_scenario(s)?;
+    if joint_space {
+        cfg.space = crane_rrt::SearchSpace::Joint;
+    }
     if cfg.swing_margin_m.is_none() {
         cfg.swing_margin_m = swing_bound_deg.map(|deg| s.rope.length_m * deg.to_radians().sin());
     }
@@ -309,13 +313,24 @@ fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, BuildErro
 /// Builds a controller and its resolved configuration.
 type ControllerCtor = fn(&Scenario) -> Result<(Box<dyn Controller>, ControllerConfig), BuildError>;
 
+/// Where a pair's path comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PathSource {
+    /// The operator's direct path (no planner).
+    Direct,
+    /// RRT* as the scenario's `[planners.rrt]` configures it.
+    Rrt,
+    /// RRT* in joint space, the rest as the scenario configures it.
+    JointRrt,
+}
+
 fn pair(
-    planned: bool,
+    path: PathSource,
     controller: ControllerCtor,
     s: &Scenario,
 ) -> Result<PlannerPair, BuildError> {
     let (controller, ccfg) = controller(s)?;
-    if !planned {
+    if path == PathSource::Direct {
         return Ok(PlannerPair {
             planner: None,
             budget: Budget::default(),
@@ -333,7 +348,7 @@ fn pair(
         ),
         _ => None,
     };
-    let (planner, pcfg) = rrt(s, swing_bound_deg)?;
+    let (planner, pcfg) = rrt(s, swing_bound_deg, path == PathSource::JointRrt)?;
     Ok(PlannerPair {
         planner: Some(planner),
         budget: RRT_BUDGET,
@@ -366,32 +381,37 @@ impl Registry {
                 e(
                     "direct-track",
                     "operator's direct path (up, across, down), proportional tip tracker",
-                    |s| pair(false, track, s),
+                    |s| pair(PathSource::Direct, track, s),
                 ),
                 e(
                     "direct-mpc",
                     "operator's direct path tracked by the swing-suppression MPC (clarabel)",
-                    |s| pair(false, mpc, s),
+                    |s| pair(PathSource::Direct, mpc, s),
                 ),
                 e(
                     "direct-zvd",
                     "operator's direct path through a ZVD input shaper, proportional tip tracker",
-                    |s| pair(false, track_zvd, s),
+                    |s| pair(PathSource::Direct, track_zvd, s),
                 ),
                 e(
                     "rrt-track",
                     "RRT* lift path (parry checks), proportional tip tracker",
-                    |s| pair(true, track, s),
+                    |s| pair(PathSource::Rrt, track, s),
                 ),
                 e(
                     "rrt-zvd",
                     "RRT* lift path through a ZVD input shaper, proportional tip tracker",
-                    |s| pair(true, track_zvd, s),
+                    |s| pair(PathSource::Rrt, track_zvd, s),
                 ),
                 e(
                     "rrt-mpc",
                     "RRT* lift path tracked by the swing-suppression MPC",
-                    |s| pair(true, mpc, s),
+                    |s| pair(PathSource::Rrt, mpc, s),
+                ),
+                e(
+                    "jrrt-mpc",
+                    "RRT* lift path in joint space, tracked by the swing-suppression MPC",
+                    |s| pair(PathSource::JointRrt, mpc, s),
                 ),
                 PlannerEntry {
                     name: "ppo-model1",

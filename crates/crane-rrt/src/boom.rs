@@ -18,7 +18,8 @@
 //!   farthest tip along the edge (halving, at most `MAX_STEP_M` of tip motion) whose
 //!   bound is within the allowed distance. Steps are short where the crane is near
 //!   something, so the inverse kinematics' departure from linear joints is of second
-//!   order there.
+//!   order there. A joint-space edge ([`crate::space::JointSpace`]) is advanced the
+//!   same way with its joints interpolated exactly.
 //! - Items that no pose of the crane comes within the safety distance of (the scanned
 //!   terrain under and beyond the reach, say) are left out once, when the model is built:
 //!   every part at every joint position within the limits lies inside a cylinder about
@@ -333,12 +334,56 @@ impl BoomModel {
     /// The first contact (closer than the safety distance) as the tip moves straight
     /// from `a` to `b`, by conservative advancement (see the module docs).
     pub fn swept_contact(&self, scene: &SceneIndex, a: DVec3, b: DVec3) -> Option<BoomContact> {
-        let length = a.distance(b);
+        let q0 = self.joints(a, 0.0);
+        self.advance(scene, q0, a.distance(b), |t, slew_ref| {
+            let tip = a.lerp(b, t);
+            (self.joints(tip, slew_ref), tip)
+        })
+    }
+
+    /// A part within the safety distance (plus [`MIN_GAP_M`]) of an item at joints `q`,
+    /// if any.
+    pub fn contact_at_joints(&self, scene: &SceneIndex, q: &JointPos) -> Option<BoomContact> {
+        self.nearest(scene, q, self.crane.tip(q), self.safety_m + MIN_GAP_M)
+    }
+
+    /// The first contact as the joints move linearly from `a` to `b` (a joint-space
+    /// edge), by conservative advancement; `tip_length_m` bounds the length of the tip's
+    /// curve (the hanging load's motion).
+    pub fn swept_contact_joints(
+        &self,
+        scene: &SceneIndex,
+        a: &JointPos,
+        b: &JointPos,
+        tip_length_m: f64,
+    ) -> Option<BoomContact> {
+        let lerp = |t: f64| JointPos {
+            slew_rad: a.slew_rad + t * (b.slew_rad - a.slew_rad),
+            luff_rad: a.luff_rad + t * (b.luff_rad - a.luff_rad),
+            boom_m: a.boom_m + t * (b.boom_m - a.boom_m),
+        };
+        self.advance(scene, *a, tip_length_m, |t, _| {
+            let q = lerp(t);
+            (q, self.crane.tip(&q))
+        })
+    }
+
+    /// Conservative advancement along a motion parameterised over `[0, 1]`: `at(t,
+    /// slew_ref)` gives the joints and the tip at `t` (the slew nearest to `slew_ref`),
+    /// `q0` the joints at 0, and `length_m` bounds the tip's path length (the load's
+    /// motion, with the tip moving at most `dt * length_m` over a parameter step `dt`).
+    fn advance(
+        &self,
+        scene: &SceneIndex,
+        q0: JointPos,
+        length_m: f64,
+        at: impl Fn(f64, f64) -> (JointPos, DVec3),
+    ) -> Option<BoomContact> {
         let mut t = 0.0;
-        let mut q = self.joints(a, 0.0);
+        let mut q = q0;
+        let mut tip = at(0.0, q0.slew_rad).1;
         let cap = self.safety_m + 2.0 * MAX_STEP_M;
         loop {
-            let tip = a.lerp(b, t);
             let clear = self.nearest(scene, &q, tip, cap);
             let d = clear.as_ref().map_or(cap, |c| c.distance_m);
             if d <= self.safety_m + MIN_GAP_M {
@@ -348,21 +393,22 @@ impl BoomModel {
                 return None;
             }
             let allowed = d - self.safety_m;
-            let mut dt = if length > 0.0 {
-                (MAX_STEP_M / length).min(1.0 - t)
+            let mut dt = if length_m > 0.0 {
+                (MAX_STEP_M / length_m).min(1.0 - t)
             } else {
                 1.0 - t
             };
-            let next = loop {
-                let q_next = self.joints(a.lerp(b, t + dt), q.slew_rad);
-                let moved = self.displacement_bound(&q, &q_next) + dt * length;
+            let (q_next, tip_next) = loop {
+                let (q_next, tip_next) = at((t + dt).min(1.0), q.slew_rad);
+                let moved = self.displacement_bound(&q, &q_next) + dt * length_m;
                 if moved <= allowed || dt < 1e-9 {
-                    break q_next;
+                    break (q_next, tip_next);
                 }
                 dt *= 0.5;
             };
             t = (t + dt).min(1.0);
-            q = next;
+            q = q_next;
+            tip = tip_next;
         }
     }
 }

@@ -9,8 +9,20 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RrtConfig {
-    /// Steering range: the longest edge the tree grows towards a sample (m) (default: 3.0).
+    /// What the search's states are: `"tip"`, boom-tip positions, edges straight at the
+    /// tip, the path length the cost; or `"joint"`, the joints scaled by their speed
+    /// limits ([`crate::space::JointSpace`]), edges straight in the joints, the cost
+    /// about the time at full joint speed (default: "tip").
+    pub space: SearchSpace,
+    /// Steering range in tip space: the longest edge the tree grows towards a sample (m)
+    /// (default: 3.0).
     pub range_m: f64,
+    /// Steering range in joint space, in the scaled joints (s): the longest edge the
+    /// tree grows towards a sample (default: 4.0).
+    pub joint_range_s: f64,
+    /// In joint space, the largest distance of an edge's tip curve from the chords its
+    /// load checks sweep along; added to `safety_m` there (m) (default: 0.01).
+    pub chord_tol_m: f64,
     /// Probability of sampling the goal instead of a random state, in [0, 1)
     /// (default: 0.05).
     pub goal_bias: f64,
@@ -62,7 +74,10 @@ pub struct RrtConfig {
 impl Default for RrtConfig {
     fn default() -> Self {
         RrtConfig {
+            space: SearchSpace::Tip,
             range_m: 3.0,
+            joint_range_s: 4.0,
+            chord_tol_m: 0.01,
             goal_bias: 0.05,
             swing_margin_m: None,
             below_m: 0.3,
@@ -77,6 +92,16 @@ impl Default for RrtConfig {
             seed: 0,
         }
     }
+}
+
+/// The coordinates RRT* searches in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SearchSpace {
+    /// Boom-tip positions.
+    Tip,
+    /// Joint positions scaled by the joints' speed limits.
+    Joint,
 }
 
 /// A `[planners.rrt]` table or an [`RrtConfig`] that cannot be used.
@@ -118,6 +143,8 @@ impl RrtConfig {
     /// against a scenario).
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive("range_m", self.range_m)?;
+        positive("joint_range_s", self.joint_range_s)?;
+        positive("chord_tol_m", self.chord_tol_m)?;
         if !(self.goal_bias >= 0.0 && self.goal_bias < 1.0) {
             return Err(invalid(
                 "goal_bias",

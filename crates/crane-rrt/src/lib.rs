@@ -50,9 +50,9 @@ pub mod tree;
 pub mod validity;
 
 pub use boom::{BoomContact, BoomItem, BoomModel};
-pub use config::{ConfigError, RrtConfig};
+pub use config::{ConfigError, RrtConfig, SearchSpace};
 pub use load::{LoadModel, LoadPart};
 pub use planner::{RrtError, RrtStar, Termination};
 pub use problem::{ProblemDefinition, ProblemError};
 pub use result::{CostSample, RrtOutcome, RrtSolution, RrtStats};
-pub use validity::{Margins, SetupError, SpaceInformation, ValidityChecker};
+pub use validity::{Coordinates, Margins, SetupError, SpaceInformation, ValidityChecker};

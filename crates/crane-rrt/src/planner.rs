@@ -1,4 +1,5 @@
-//! RRT* (Karaman and Frazzoli 2011) in boom-tip space, split as OMPL splits it: the
+//! RRT* (Karaman and Frazzoli 2011) in boom-tip space or in joint space
+//! ([`crate::config::SearchSpace`]), split as OMPL splits it: the
 //! planner [`RrtStar`] (setup, solve), one `Search` per call with its steps (sample,
 //! nearest, steer, choose parent, rewire, connect the goal), and a [`Termination`]
 //! condition on iterations and wall time.
@@ -20,7 +21,10 @@
 //! clear; the goal of the search (in the steps above and in the code) is that pre-goal.
 //! The returned path is the lift, the
 //! shortcut search path and the final vertical descent to the goal; costs include the
-//! lift and the descent.
+//! lift and the descent. In joint space the search runs between the joints of the
+//! lifted start (the episode's starting slew, turned towards the target) and of the
+//! pre-goal (its slew nearest to the start's),
+//! and each edge of the path becomes the tips at its chords' ends.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -30,13 +34,13 @@ use glamx::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{ConfigError, RrtConfig};
+use crate::config::{ConfigError, RrtConfig, SearchSpace};
 use crate::problem::{ProblemDefinition, ProblemError};
 use crate::result::{CostSample, RrtOutcome, RrtSolution, RrtStats, polyline_length};
 use crate::shortcut::shortcut;
-use crate::space::{InformedSet, TipSpace};
+use crate::space::{InformedSet, JointSpace, TipSpace};
 use crate::tree::Tree;
-use crate::validity::{Margins, SetupError, SpaceInformation, ValidityChecker};
+use crate::validity::{Coordinates, Margins, SetupError, SpaceInformation, ValidityChecker};
 
 /// State-space dimension.
 const DIM: f64 = 3.0;
@@ -59,6 +63,8 @@ pub enum RrtError {
 struct Setup {
     scenario: Arc<Scenario>,
     checker: ValidityChecker,
+    /// The joint space, when the search runs in it.
+    joints: Option<JointSpace>,
 }
 
 /// The RRT* lift path planner. Build it once ([`Self::new`] or
@@ -101,25 +107,36 @@ impl RrtStar {
     /// The validity checker for `scenario`, built on first use and kept for the next
     /// tasks of the same scenario (the same `Arc`).
     pub fn checker_for(&mut self, scenario: &Arc<Scenario>) -> Result<&ValidityChecker, RrtError> {
+        Ok(&self.setup_for(scenario)?.checker)
+    }
+
+    /// The setup for `scenario`, built on first use and kept (see [`Self::checker_for`]).
+    fn setup_for(&mut self, scenario: &Arc<Scenario>) -> Result<&Setup, RrtError> {
         let setup = match self.setup.take() {
             Some(s) if Arc::ptr_eq(&s.scenario, scenario) => s,
             _ => {
                 let margin = self.config.swing_margin_for(scenario)?;
+                let joint = self.config.space == SearchSpace::Joint;
+                let chord = if joint { self.config.chord_tol_m } else { 0.0 };
                 let margins = Margins {
                     swing_m: margin,
                     below_m: self.config.below_m,
-                    safety_m: self.config.safety_m,
+                    safety_m: self.config.safety_m + chord,
                     boom_safety_m: self.config.check_crane.then_some(self.config.boom_safety_m),
                 };
                 let checker =
                     ValidityChecker::new(scenario, margins, self.config.reach_tolerance_m)?;
+                let joints = joint.then(|| {
+                    JointSpace::new(&scenario.crane, checker.space.lo.z, self.config.chord_tol_m)
+                });
                 Setup {
                     scenario: Arc::clone(scenario),
                     checker,
+                    joints,
                 }
             }
         };
-        Ok(&self.setup.insert(setup).checker)
+        Ok(self.setup.insert(setup))
     }
 
     /// Plans a path for `task` within `budget`: validates the start and the goal
@@ -132,13 +149,18 @@ impl RrtStar {
     pub fn solve(&mut self, task: &Task, budget: &Budget) -> Result<RrtSolution, RrtError> {
         let t0 = Instant::now();
         let config = self.config.clone();
-        let checker = self.checker_for(&task.scenario)?;
+        let setup = self.setup_for(&task.scenario)?;
+        let checker = &setup.checker;
         let pd = match ProblemDefinition::new(task, checker, config.lift_m) {
             Ok(pd) => pd,
             Err(e) => return Ok(invalid_problem(e, t0, checker.envelope.swing_angle_rad)),
         };
         let rng = ChaCha8Rng::seed_from_u64(mix_seeds(config.seed, task.seed));
-        let mut search = Search::new(&config, checker, &pd, rng, t0, budget);
+        let coords = match &setup.joints {
+            Some(js) => Coordinates::Joint(js),
+            None => Coordinates::Tip,
+        };
+        let mut search = Search::new(&config, checker, coords, &pd, rng, t0, budget);
         search.stats.setup_s = t0.elapsed().as_secs_f64();
         search.run();
         Ok(search.finish())
@@ -217,6 +239,13 @@ struct Search<'a> {
     si: SpaceInformation<'a>,
     pd: &'a ProblemDefinition,
     tree: Tree,
+    /// The search's root and goal states (the lifted start and the pre-goal).
+    root: DVec3,
+    target: DVec3,
+    /// The lift's and the descent's costs in the search's metric.
+    descent_cost: f64,
+    /// The steering range in the search's metric.
+    range: f64,
     rng: ChaCha8Rng,
     informed: InformedSet,
     termination: Termination,
@@ -237,23 +266,45 @@ impl<'a> Search<'a> {
     fn new(
         cfg: &'a RrtConfig,
         checker: &'a ValidityChecker,
+        coords: Coordinates<'a>,
         pd: &'a ProblemDefinition,
         rng: ChaCha8Rng,
         t0: Instant,
         budget: &Budget,
     ) -> Search<'a> {
-        let tree = Tree::new(pd.start, pd.lift_m);
+        let (root, target, lift_cost, descent_cost, range) = match coords {
+            Coordinates::Tip => (pd.start, pd.pre_goal, pd.lift_m, pd.descent_m, cfg.range_m),
+            Coordinates::Joint(js) => {
+                let rest = js.state_at_tip(pd.rest, pd.start_slew_rad);
+                let root = js.state_at_tip(pd.start, js.joints(rest).slew_rad);
+                let slew = js.joints(root).slew_rad;
+                let target = js.state_at_tip(pd.pre_goal, slew);
+                let goal = js.state_at_tip(pd.goal, js.joints(target).slew_rad);
+                (
+                    root,
+                    target,
+                    rest.distance(root),
+                    target.distance(goal),
+                    cfg.joint_range_s,
+                )
+            }
+        };
+        let tree = Tree::new(root, lift_cost);
         Search {
             cfg,
-            si: SpaceInformation::new(checker),
+            si: SpaceInformation::new(checker, coords),
             pd,
             tree,
+            root,
+            target,
+            descent_cost,
+            range,
             rng,
-            informed: InformedSet::new(pd.start, pd.pre_goal),
+            informed: InformedSet::new(root, target),
             termination: Termination::new(t0, budget),
             t0,
             goal: None,
-            closest: (0, pd.start.distance(pd.pre_goal)),
+            closest: (0, root.distance(target)),
             k_rrt: std::f64::consts::E * (1.0 + 1.0 / DIM),
             nbrs: Vec::new(),
             verdict: Vec::new(),
@@ -277,8 +328,8 @@ impl<'a> Search<'a> {
         let Some((near, _)) = self.tree.kd.nearest(sample, self.goal) else {
             return;
         };
-        let x_new = TipSpace::steer(self.tree.pos[near as usize], sample, self.cfg.range_m);
-        let at_goal = x_new.distance(self.pd.pre_goal) < SAME_M;
+        let x_new = TipSpace::steer(self.tree.pos[near as usize], sample, self.range);
+        let at_goal = x_new.distance(self.target) < SAME_M;
         if at_goal && self.goal.is_some() {
             self.improve_goal();
             return;
@@ -304,19 +355,20 @@ impl<'a> Search<'a> {
     /// state of the reach, or of the informed set once a path is known.
     fn sample(&mut self) -> DVec3 {
         if self.rng.random::<f64>() < self.cfg.goal_bias {
-            return self.pd.pre_goal;
+            return self.target;
         }
-        let space = self.si.space();
+        let si = &self.si;
         let informed = match self.goal {
             Some(g) if self.cfg.informed => {
                 let c = self.tree.cost[g as usize] - self.tree.cost[0];
-                self.informed.sample(c, space, &mut self.rng)
+                self.informed
+                    .sample(c, |x| si.within_bounds(x), &mut self.rng)
             }
             _ => None,
         };
         informed
-            .or_else(|| space.sample_uniform(&mut self.rng))
-            .unwrap_or(self.pd.pre_goal)
+            .or_else(|| si.sample_uniform(&mut self.rng))
+            .unwrap_or(self.target)
     }
 
     /// The `k = ceil(k_rrt ln n)` nearest nodes of `x`, `near` always among them.
@@ -384,10 +436,10 @@ impl<'a> Search<'a> {
             return;
         }
         let x = self.tree.pos[id as usize];
-        let d = x.distance(self.pd.pre_goal);
-        if d <= self.cfg.range_m && self.si.motion_valid(x, self.pd.pre_goal) {
+        let d = x.distance(self.target);
+        if d <= self.range && self.si.motion_valid(x, self.target) {
             let cost = self.tree.cost[id as usize] + d;
-            self.goal = Some(self.tree.add(self.pd.pre_goal, id, cost));
+            self.goal = Some(self.tree.add(self.target, id, cost));
         }
     }
 
@@ -397,7 +449,7 @@ impl<'a> Search<'a> {
         let Some(g) = self.goal else {
             return;
         };
-        let goal = self.pd.pre_goal;
+        let goal = self.target;
         let n = self.tree.len() as f64;
         let k = ((self.k_rrt * n.ln()).ceil() as usize).max(1) + 1;
         self.tree.kd.k_nearest(goal, k, &mut self.nbrs);
@@ -420,7 +472,7 @@ impl<'a> Search<'a> {
     }
 
     fn note_closest(&mut self, id: u32) {
-        let d = self.tree.pos[id as usize].distance(self.pd.pre_goal);
+        let d = self.tree.pos[id as usize].distance(self.target);
         if d < self.closest.1 {
             self.closest = (id, d);
         }
@@ -431,7 +483,7 @@ impl<'a> Search<'a> {
         let Some(g) = self.goal else {
             return;
         };
-        let cost = self.tree.cost[g as usize] + self.pd.descent_m;
+        let cost = self.tree.cost[g as usize] + self.descent_cost;
         let improved = self
             .stats
             .cost_history
@@ -460,7 +512,7 @@ impl<'a> Search<'a> {
         let (outcome, mut path) = self.best_path();
         self.stats.tree_cost_m = self
             .goal
-            .map(|g| self.tree.cost[g as usize] + self.pd.descent_m);
+            .map(|g| self.tree.cost[g as usize] + self.descent_cost);
         let si = &mut self.si;
         shortcut(
             &mut path,
@@ -470,7 +522,12 @@ impl<'a> Search<'a> {
         );
         let mut waypoints = Vec::with_capacity(path.len() + 2);
         waypoints.push(self.pd.rest);
-        waypoints.extend(path);
+        if let Some(first) = path.first() {
+            waypoints.push(self.si.tip(*first));
+        }
+        for w in path.windows(2) {
+            self.si.edge_tips(w[0], w[1], &mut waypoints);
+        }
         if outcome == RrtOutcome::Exact && self.pd.descent_m > 0.0 {
             waypoints.push(self.pd.goal);
         }
@@ -497,7 +554,7 @@ impl<'a> Search<'a> {
         }
         let (id, d) = self.closest;
         if id == 0 {
-            (RrtOutcome::Timeout, vec![self.pd.start])
+            (RrtOutcome::Timeout, vec![self.root])
         } else {
             (
                 RrtOutcome::Approximate { distance_m: d },

@@ -51,6 +51,8 @@ pub struct ProblemDefinition {
     pub pre_goal: DVec3,
     /// The tip holding the payload centre at the task's target (m): the last waypoint.
     pub goal: DVec3,
+    /// The slew the episode starts at, turned the short way towards the target (rad).
+    pub start_slew_rad: f64,
     /// The height of the lift (m).
     pub lift_m: f64,
     /// The height of the final descent (m; 0 without one).
@@ -163,6 +165,7 @@ impl ProblemDefinition {
             start,
             pre_goal,
             goal,
+            start_slew_rad: s.start_joints(task.target).slew_rad,
             lift_m,
             descent_m,
             start_surface,

@@ -31,7 +31,9 @@ pub struct CostSample {
     pub time_s: f64,
     /// Iteration at which it was found.
     pub iteration: u64,
-    /// Length of the tree's best path, lift and final descent included (m).
+    /// Cost of the tree's best path, lift and final descent included, in the search's
+    /// metric: its length at the tip (m) in tip space, its scaled joint length (s) in
+    /// joint space.
     pub cost_m: f64,
 }
 
@@ -52,8 +54,8 @@ pub struct RrtStats {
     pub first_solution_s: Option<f64>,
     /// Iteration of the first path to the goal.
     pub first_solution_iteration: Option<u64>,
-    /// Length of the tree's best path when the search ended, before shortcutting, lift
-    /// and final descent included (m).
+    /// Cost of the tree's best path when the search ended, before shortcutting, lift
+    /// and final descent included, in the search's metric (see [`CostSample::cost_m`]).
     pub tree_cost_m: Option<f64>,
     /// Every improvement of the tree's best path, in order.
     pub cost_history: Vec<CostSample>,

@@ -1,10 +1,12 @@
-//! The state space: boom-tip positions within the crane's reach (the set its inverse
+//! The state spaces: boom-tip positions within the crane's reach (the set its inverse
 //! kinematics accepts without clipping), with a distance-to-the-boundary bound that
-//! checks straight edges without sampling gaps, and uniform sampling.
+//! checks straight edges without sampling gaps, and uniform sampling ([`TipSpace`]);
+//! or the joints themselves, scaled by their speed limits, where straight edges are what
+//! the actuators do and the joint limits are the space's box ([`JointSpace`]).
 
 use std::f64::consts::{FRAC_PI_2, TAU};
 
-use crane_core::{CraneSpec, JointLimit};
+use crane_core::{CraneSpec, JointLimit, JointPos};
 use glamx::DVec3;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -184,6 +186,148 @@ impl TipSpace {
     }
 }
 
+/// The joint space: a state is `(slew / v_slew, luff / v_luff, telescope / v_tele)`,
+/// each joint divided by its speed limit (s), so that a straight edge is the joints
+/// moving in proportion and its longest coordinate difference is the time it takes at
+/// full speed (the Euclidean length, the path cost, is within a factor of sqrt 3 of that
+/// time). The box of the joint limits is the whole space, so edges between states stay
+/// within the limits.
+///
+/// Edges are straight in the joints and curved at the tip. The load's checks, which
+/// sweep the load along straight tip segments, see an edge as the chords between tips at
+/// `n` evenly spaced joint positions, with `n` chosen from a bound on the tip curve's
+/// second derivative so that no point of the curve is farther than `chord_tol_m` from
+/// its chord ([`Self::chords`]); the checker adds that tolerance to the load's safety
+/// distance.
+#[derive(Debug, Clone)]
+pub struct JointSpace {
+    crane: CraneSpec,
+    /// Seconds per unit of each joint at its speed limit (s/rad, s/rad, s/m).
+    scale: DVec3,
+    /// Lowest corner: the lower joint limits, scaled.
+    pub lo: DVec3,
+    /// Highest corner: the upper joint limits, scaled.
+    pub hi: DVec3,
+    /// The lowest tip that sampling keeps (m).
+    pub floor_z_m: f64,
+    /// The largest distance of an edge's tip curve from its chords (m).
+    pub chord_tol_m: f64,
+}
+
+impl JointSpace {
+    /// The joint space of `crane`, sampled where the tip is no lower than `floor_z_m`,
+    /// edges resolved into chords within `chord_tol_m` of the tip curve.
+    pub fn new(crane: &CraneSpec, floor_z_m: f64, chord_tol_m: f64) -> JointSpace {
+        let [s, l, t] = crane.limits();
+        let scale = DVec3::new(1.0 / s.velocity, 1.0 / l.velocity, 1.0 / t.velocity);
+        JointSpace {
+            crane: crane.clone(),
+            scale,
+            lo: DVec3::new(s.lower, l.lower, t.lower) * scale,
+            hi: DVec3::new(s.upper, l.upper, t.upper) * scale,
+            floor_z_m,
+            chord_tol_m,
+        }
+    }
+
+    /// The state of joints `q`.
+    pub fn state(&self, q: &JointPos) -> DVec3 {
+        DVec3::new(q.slew_rad, q.luff_rad, q.boom_m) * self.scale
+    }
+
+    /// The state whose tip is `tip`, by inverse kinematics with the slew nearest to
+    /// `slew_ref`.
+    pub fn state_at_tip(&self, tip: DVec3, slew_ref: f64) -> DVec3 {
+        self.state(&self.crane.ik(tip, slew_ref).joints)
+    }
+
+    /// The joints of state `x`.
+    pub fn joints(&self, x: DVec3) -> JointPos {
+        let q = x / self.scale;
+        JointPos {
+            slew_rad: q.x,
+            luff_rad: q.y,
+            boom_m: q.z,
+        }
+    }
+
+    /// The tip at state `x`.
+    pub fn tip(&self, x: DVec3) -> DVec3 {
+        self.crane.tip(&self.joints(x))
+    }
+
+    /// Whether `x` is within the joint limits.
+    pub fn in_box(&self, x: DVec3) -> bool {
+        x.cmpge(self.lo).all() && x.cmple(self.hi).all()
+    }
+
+    /// A uniform draw from the box whose tip is above the floor, or `None` after 1000
+    /// rejections.
+    pub fn sample_uniform(&self, rng: &mut ChaCha8Rng) -> Option<DVec3> {
+        (0..MAX_TRIES)
+            .map(|_| {
+                DVec3::new(
+                    rng.random_range(self.lo.x..=self.hi.x),
+                    rng.random_range(self.lo.y..=self.hi.y),
+                    rng.random_range(self.lo.z..=self.hi.z),
+                )
+            })
+            .find(|x| self.tip(*x).z >= self.floor_z_m)
+    }
+
+    /// Largest boom length from the luff pivot to the tip, and largest horizontal
+    /// distance of the tip from the slew axis, over the edge from `a` to `b` (m).
+    fn radii(&self, a: &JointPos, b: &JointPos) -> (f64, f64) {
+        let r = self.crane.tip_offset_m + a.boom_m.max(b.boom_m);
+        (r, self.crane.luff_origin.x.abs() + r)
+    }
+
+    /// A bound on the tip's speed along the edge from `a` to `b` per unit of the edge's
+    /// parameter, so on the length of its tip curve (m): with `R` the boom length and
+    /// `U` the tip's distance from the slew axis, `|p'| <= U |ds| + R |dl| + |dt|`.
+    pub fn tip_length_bound(&self, a: &JointPos, b: &JointPos) -> f64 {
+        let (r, u) = self.radii(a, b);
+        let (ds, dl, dt) = deltas(a, b);
+        u * ds + r * dl + dt
+    }
+
+    /// A bound on the tip curve's second derivative along the edge from `a` to `b` per
+    /// unit of the edge's parameter squared (m). In the boom's plane the tip is
+    /// `(u, w) = (x0 + r cos l, z0 + r sin l)` with `r` and `l` linear in the parameter,
+    /// so `|(u'', w'')| <= 2 |dt| |dl| + R dl^2` and `|(u', w')| <= |dt| + R |dl|`;
+    /// slewing at the constant rate `ds` adds the centripetal `U ds^2` and the Coriolis
+    /// `2 |u'| |ds|`.
+    pub fn curvature_bound(&self, a: &JointPos, b: &JointPos) -> f64 {
+        let (r, u) = self.radii(a, b);
+        let (ds, dl, dt) = deltas(a, b);
+        2.0 * dt * dl + r * dl * dl + u * ds * ds + 2.0 * (dt + r * dl) * ds
+    }
+
+    /// The number of chords that keep the edge's tip curve within `chord_tol_m` of
+    /// them: a curve with second derivative at most `M` is within `M h^2 / 8` of the
+    /// chord over a parameter interval `h`.
+    pub fn chords(&self, a: DVec3, b: DVec3) -> usize {
+        let m = self.curvature_bound(&self.joints(a), &self.joints(b));
+        ((m / (8.0 * self.chord_tol_m)).sqrt().ceil() as usize).max(1)
+    }
+
+    /// Appends the tips of the edge from `a` to `b` at the chords' ends, `b`'s included
+    /// and `a`'s not.
+    pub fn edge_tips(&self, a: DVec3, b: DVec3, out: &mut Vec<DVec3>) {
+        let n = self.chords(a, b);
+        out.extend((1..=n).map(|k| self.tip(a.lerp(b, k as f64 / n as f64))));
+    }
+}
+
+/// Absolute joint differences (slew, luff, telescope) between `a` and `b`.
+fn deltas(a: &JointPos, b: &JointPos) -> (f64, f64, f64) {
+    (
+        (b.slew_rad - a.slew_rad).abs(),
+        (b.luff_rad - a.luff_rad).abs(),
+        (b.boom_m - a.boom_m).abs(),
+    )
+}
+
 /// Uniform draws from the informed set: the prolate spheroid with foci `start` and
 /// `goal` of the points whose distances to both sum to less than `cost`.
 #[derive(Debug, Clone, Copy)]
@@ -210,9 +354,14 @@ impl InformedSet {
         }
     }
 
-    /// A uniform draw from the spheroid for path cost `cost_m` (m), within `space`, or
-    /// `None` after repeated rejections.
-    pub fn sample(&self, cost_m: f64, space: &TipSpace, rng: &mut ChaCha8Rng) -> Option<DVec3> {
+    /// A uniform draw from the spheroid for path cost `cost_m` (in the space's metric)
+    /// that `accept` (the space's bounds) accepts, or `None` after repeated rejections.
+    pub fn sample(
+        &self,
+        cost_m: f64,
+        accept: impl Fn(DVec3) -> bool,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<DVec3> {
         let a = 0.5 * cost_m;
         let b = 0.5 * (cost_m * cost_m - self.c_min * self.c_min).max(0.0).sqrt();
         (0..MAX_TRIES)
@@ -223,7 +372,7 @@ impl InformedSet {
                     + self.axes[1] * (b * u.y)
                     + self.axes[2] * (b * u.z)
             })
-            .find(|p| space.in_box(*p) && space.reach.contains(*p))
+            .find(|p| accept(*p))
     }
 }
 
@@ -317,7 +466,8 @@ mod tests {
         let cost = 1.3 * set.c_min;
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         for _ in 0..1000 {
-            let p = set.sample(cost, &space, &mut rng).expect("sample");
+            let inside = |p: DVec3| space.in_box(p) && space.reach.contains(p);
+            let p = set.sample(cost, inside, &mut rng).expect("sample");
             assert!(p.distance(s) + p.distance(g) <= cost + 1e-9);
         }
     }

@@ -20,11 +20,12 @@ use glamx::{DVec3, Vec3};
 use parry3d::bounding_volume::BoundingVolume;
 use parry3d::query::{self, ShapeCastOptions};
 use parry3d::shape::HalfSpace;
+use rand_chacha::ChaCha8Rng;
 
 use crate::boom::{BoomContact, BoomModel};
 use crate::load::{LoadError, LoadModel, LoadPart};
 use crate::scene::{Obstacle, SceneIndex};
-use crate::space::TipSpace;
+use crate::space::{JointSpace, TipSpace};
 
 /// Why a validity checker could not be built for a scenario.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -241,6 +242,45 @@ impl ValidityChecker {
         self.boom.as_ref()?.swept_contact(&self.scene, a, b)
     }
 
+    /// Whether the joint-space state `x` of `js` is valid: within the joint limits, the
+    /// envelope at its tip clear, the crane's structure clear.
+    pub fn joint_state_valid(&self, js: &JointSpace, x: DVec3) -> bool {
+        if !js.in_box(x) {
+            return false;
+        }
+        let q = js.joints(x);
+        self.collision_at(&self.envelope, js.tip(x), None).is_none()
+            && self
+                .boom
+                .as_ref()
+                .is_none_or(|b| b.contact_at_joints(&self.scene, &q).is_none())
+    }
+
+    /// Whether the joint-space edge from `a` to `b` of `js` is valid: the envelope swept
+    /// along its chords clear of everything, the crane's structure clear as the joints
+    /// move (the box is convex: the edge stays within the joint limits).
+    pub fn joint_motion_valid(&self, js: &JointSpace, a: DVec3, b: DVec3) -> bool {
+        let n = js.chords(a, b);
+        let mut from = js.tip(a);
+        for k in 1..=n {
+            let to = js.tip(a.lerp(b, k as f64 / n as f64));
+            if self
+                .swept_collision(&self.envelope, from, to, None)
+                .is_some()
+            {
+                return false;
+            }
+            from = to;
+        }
+        let Some(boom) = self.boom.as_ref() else {
+            return true;
+        };
+        let (qa, qb) = (js.joints(a), js.joints(b));
+        let length = js.tip_length_bound(&qa, &qb);
+        boom.swept_contact_joints(&self.scene, &qa, &qb, length)
+            .is_none()
+    }
+
     /// Where the crane's structure is within its safety distance of an item with the tip
     /// at `tip`.
     pub fn boom_contact_at(&self, tip: DVec3) -> Option<BoomContact> {
@@ -320,11 +360,22 @@ pub struct Margins {
     pub boom_safety_m: Option<f64>,
 }
 
-/// A [`ValidityChecker`] for one search, counting the checks made.
+/// The coordinates a search runs in.
+#[derive(Debug, Clone, Copy)]
+pub enum Coordinates<'a> {
+    /// Boom-tip positions ([`TipSpace`]).
+    Tip,
+    /// Scaled joint positions ([`JointSpace`]).
+    Joint(&'a JointSpace),
+}
+
+/// A [`ValidityChecker`] for one search in its coordinates, counting the checks made.
 #[derive(Debug)]
 pub struct SpaceInformation<'a> {
     /// The checker.
     pub checker: &'a ValidityChecker,
+    /// What the search's states are.
+    pub coords: Coordinates<'a>,
     /// State validity checks made.
     pub state_checks: u64,
     /// Motion validity checks made.
@@ -332,30 +383,69 @@ pub struct SpaceInformation<'a> {
 }
 
 impl<'a> SpaceInformation<'a> {
-    /// Wraps `checker` with zeroed counters.
-    pub fn new(checker: &'a ValidityChecker) -> SpaceInformation<'a> {
+    /// Wraps `checker` for states in `coords`, with zeroed counters.
+    pub fn new(checker: &'a ValidityChecker, coords: Coordinates<'a>) -> SpaceInformation<'a> {
         SpaceInformation {
             checker,
+            coords,
             state_checks: 0,
             motion_checks: 0,
         }
     }
 
-    /// [`ValidityChecker::state_valid`], counted.
-    pub fn state_valid(&mut self, tip: DVec3) -> bool {
+    /// Whether state `x` is valid, counted.
+    pub fn state_valid(&mut self, x: DVec3) -> bool {
         self.state_checks += 1;
-        self.checker.state_valid(tip)
+        match self.coords {
+            Coordinates::Tip => self.checker.state_valid(x),
+            Coordinates::Joint(js) => self.checker.joint_state_valid(js, x),
+        }
     }
 
-    /// [`ValidityChecker::motion_valid`], counted.
+    /// Whether the straight motion from `a` to `b` is valid, counted.
     pub fn motion_valid(&mut self, a: DVec3, b: DVec3) -> bool {
         self.motion_checks += 1;
-        self.checker.motion_valid(a, b)
+        match self.coords {
+            Coordinates::Tip => self.checker.motion_valid(a, b),
+            Coordinates::Joint(js) => self.checker.joint_motion_valid(js, a, b),
+        }
     }
 
-    /// The state space.
-    pub fn space(&self) -> &TipSpace {
-        &self.checker.space
+    /// A uniform draw from the space, or `None` after repeated rejections.
+    pub fn sample_uniform(&self, rng: &mut ChaCha8Rng) -> Option<DVec3> {
+        match self.coords {
+            Coordinates::Tip => self.checker.space.sample_uniform(rng),
+            Coordinates::Joint(js) => js.sample_uniform(rng),
+        }
+    }
+
+    /// Whether `x` lies within the space's bounds (the informed set's draws are kept
+    /// where it does).
+    pub fn within_bounds(&self, x: DVec3) -> bool {
+        match self.coords {
+            Coordinates::Tip => {
+                let space = &self.checker.space;
+                space.in_box(x) && space.reach.contains(x)
+            }
+            Coordinates::Joint(js) => js.in_box(x) && js.tip(x).z >= js.floor_z_m,
+        }
+    }
+
+    /// The tip at state `x`.
+    pub fn tip(&self, x: DVec3) -> DVec3 {
+        match self.coords {
+            Coordinates::Tip => x,
+            Coordinates::Joint(js) => js.tip(x),
+        }
+    }
+
+    /// Appends the tip waypoints of the edge from `a` to `b`, `b`'s included and `a`'s
+    /// not: `b` itself for a tip edge, the chords' ends for a joint edge.
+    pub fn edge_tips(&self, a: DVec3, b: DVec3, out: &mut Vec<DVec3>) {
+        match self.coords {
+            Coordinates::Tip => out.push(b),
+            Coordinates::Joint(js) => js.edge_tips(a, b, out),
+        }
     }
 }
 
