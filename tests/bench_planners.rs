@@ -414,3 +414,47 @@ fn rrt_mpc_clears_the_fence_and_direct_mpc_lifts_the_free_scenes() {
         assert!(rate >= 0.98, "direct-mpc on {s}: {rate}");
     }
 }
+
+/// A model file that does not load (truncated) or is of another task than the protocol
+/// runs on the scenario (an unloading policy where the paper's protocol runs the
+/// loading one) stops the run before any episode with exit code 2, naming the file.
+#[test]
+fn a_broken_or_misplaced_model_is_refused_before_any_episode() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/models");
+    let models = tmp("models");
+    let dir = models.join("model1_loading/seed0");
+    std::fs::create_dir_all(&dir).expect("mkdir");
+    let file = dir.join("model.ppo");
+    let out = tmp("models-out");
+    let o = out.to_string_lossy().to_string();
+    let refused = |needle: &str| {
+        let r = Command::new(BIN)
+            .env("CRANE_MODELS", &models)
+            .args(["--scenario", "loading_free", "--planners", "ppo-model1-s0"])
+            .args(["--episodes", "2", "--quiet", "--out", &o])
+            .output()
+            .expect("run");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+        assert!(err.contains(&file.display().to_string()), "{err}");
+        assert!(!out.join("episodes.csv").exists());
+    };
+    let good = std::fs::read(root.join("model1_loading/seed0/model.ppo")).expect("model");
+    std::fs::write(&file, &good[..good.len() / 3]).expect("write");
+    refused("ppo-model1-s0");
+    let unloading = std::fs::read(root.join("model1_unloading/seed0/model.ppo")).expect("model");
+    std::fs::write(&file, unloading).expect("write");
+    refused("trained on unloading scenes");
+    // The right file runs.
+    std::fs::write(&file, good).expect("write");
+    let r = Command::new(BIN)
+        .env("CRANE_MODELS", &models)
+        .args(["--scenario", "loading_free", "--planners", "ppo-model1-s0"])
+        .args(["--episodes", "2", "--quiet", "--no-plots", "--out", &o])
+        .output()
+        .expect("run");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let _ = std::fs::remove_dir_all(&models);
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use crane_bench::bench::{ALL_SETS, BenchPlan, EVALUATION_SETS, resolve_scenarios, run_benchmark};
+use crane_bench::bench::{
+    ALL_SETS, BenchPlan, EVALUATION_SETS, preflight, resolve_scenarios, run_benchmark,
+};
 use crane_bench::{Criterion, Registry, Summary};
 use crane_core::Scenario;
 
@@ -35,8 +37,9 @@ struct Args {
     /// the four evaluation sets (loading/unloading, free/fence).
     #[arg(long, default_value = "unloading_fence")]
     scenario: String,
-    /// Comma-separated planner names (see --list) [default: every registered planner
-    /// that can run here].
+    /// Comma-separated planner names (see --list); a PPO model's name (`ppo-model1`)
+    /// stands for every training seed of it (`ppo-model1-s0` to `-s4`) [default: every
+    /// registered planner that can run here].
     #[arg(long, value_delimiter = ',')]
     planners: Option<Vec<String>>,
     /// Episodes (seeded targets) per planner and scenario [default: the scenario's
@@ -84,6 +87,7 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
     let planners = registry
         .select(args.planners.as_deref())
         .map_err(|e| e.to_string())?;
+    preflight(&scenarios, &planners).map_err(|e| e.to_string())?;
     let episodes = match args.episodes {
         None => None,
         Some(n) => Some(NonZeroU32::new(n).ok_or("--episodes must be at least 1")?),
@@ -153,8 +157,9 @@ fn print_table(summaries: &[Summary], criterion: Criterion) {
             Criterion::Reach => "reached (the payload centre within the reach tolerance once)",
         }
     );
+    println!("PPO models: the episodes of every training seed pooled (each seed's in summary.csv)");
     println!(
-        "{:<16} {:<14} {:>8} {:>15} {:>9} {:>11} {:>9} {:>9}",
+        "{:<16} {:<18} {:>9} {:>15} {:>9} {:>11} {:>9} {:>9}",
         "scenario", "planner", "success", "95% CI", "time_s", "swing_deg", "plan_ms", "act_us"
     );
     for s in summaries {
@@ -166,7 +171,7 @@ fn print_table(summaries: &[Summary], criterion: Criterion) {
             }
         };
         println!(
-            "{:<16} {:<14} {:>3}/{:<4} {:>6.2}-{:<6.2} {:>9} {:>11} {:>9.2} {:>9.1}",
+            "{:<16} {:<18} {:>4}/{:<4} {:>6.2}-{:<6.2} {:>9} {:>11} {:>9.2} {:>9.1}",
             s.scenario,
             s.planner,
             s.successes,
@@ -198,7 +203,7 @@ fn main() -> ExitCode {
     match run_benchmark(&plan) {
         Ok(report) => {
             if !args.quiet {
-                print_table(&report.summaries, plan.criterion);
+                print_table(&report.pooled, plan.criterion);
                 println!(
                     "wall time {:.1} s ({} threads)",
                     report.wall_s, plan.threads

@@ -1,8 +1,9 @@
 //! `paper-table3`: the paper's Table 3 and figures with every planner, written by
 //! [`crane_bench::paper::write_table3`] (see `paper-table3 --help`).
 //!
-//! Bad arguments exit with code 2 (before any work); a planner of the table that
-//! cannot run, or a run or write that fails, exits with code 1.
+//! Bad arguments, and a planner of the table that cannot run (a model file missing,
+//! truncated, or of another task or layout), exit with code 2 before any episode; a run
+//! or write that fails exits with code 1.
 // A command line prints its results and errors.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
@@ -11,8 +12,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use crane_bench::Registry;
 use crane_bench::paper::{TablePlan, write_table3};
+use crane_bench::{BenchError, Registry};
 
 /// Reproduce the paper's Table 3 and its figures with this workspace's planners.
 #[derive(Debug, Parser)]
@@ -20,13 +21,15 @@ use crane_bench::paper::{TablePlan, write_table3};
     name = "paper-table3",
     version,
     long_about = None,
-    after_help = "Runs PPO models #1 and #2 (seed 0, with the range over their training \
-                  seeds), the extended-state model, rrt-mpc and direct-mpc on the four \
-                  evaluation tasks and writes into --out: table3.csv, table3.md (beside the \
+    after_help = "Runs every training seed of PPO models #1, #2 and the extended one under \
+                  the paper's protocol (trained on loading, run on every task) and of #1 and \
+                  #2 per task, rrt-mpc and direct-mpc on the four evaluation tasks and \
+                  writes into --out: table3.csv (mean over seeds, interquartile mean, \
+                  bootstrap interval), table3_seeds.csv (every seed), table3.md (beside the \
                   paper's numbers), episodes.csv and summary.csv of every run, meta.json, \
                   and the figures (success, time, swing, lift paths, learning curves).\n\
-                  Exit status: 0 done; 1 a planner cannot run or a run or write failed; \
-                  2 bad arguments."
+                  Exit status: 0 done; 1 a run or write failed; 2 bad arguments or a \
+                  planner that cannot run (checked before any episode)."
 )]
 struct Args {
     /// Output directory.
@@ -75,7 +78,12 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            match e {
+                BenchError::Build { .. }
+                | BenchError::Unavailable { .. }
+                | BenchError::UnknownPlanner { .. } => ExitCode::from(2),
+                _ => ExitCode::FAILURE,
+            }
         }
     }
 }

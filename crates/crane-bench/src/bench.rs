@@ -74,14 +74,36 @@ pub struct BenchPlan {
 pub struct BenchReport {
     /// One summary per scenario and planner, in the order of `summary.csv`.
     pub summaries: Vec<Summary>,
+    /// The same with each PPO model's seeds pooled under the model's name
+    /// (`ppo-model1-s0`, ... as `ppo-model1`): what the command prints.
+    pub pooled: Vec<Summary>,
     /// Wall time of the episodes (s).
     pub wall_s: f64,
     /// The files written.
     pub written: Vec<PathBuf>,
 }
 
-/// Runs `plan` and writes its files into `plan.out` (all or, on an error, none).
+/// Builds every planner for every scenario once, before any episode, so that a model
+/// file that does not load or does not fit (another task, layout or observation size)
+/// stops the run with an error naming the file and the problem, not as a column of
+/// failed episodes.
+pub fn preflight(scenarios: &[Arc<Scenario>], planners: &[PlannerEntry]) -> Result<(), BenchError> {
+    for s in scenarios {
+        for e in planners {
+            (e.build)(s).map_err(|source| BenchError::Build {
+                planner: e.name.to_string(),
+                scenario: s.name.clone(),
+                source: Box::new(source),
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// Runs `plan` and writes its files into `plan.out` (all or, on an error, none); every
+/// planner is built for every scenario first ([`preflight`]).
 pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
+    preflight(&plan.scenarios, &plan.planners)?;
     let t0 = Instant::now();
     let (records, runs) = run_all(
         &plan.scenarios,
@@ -114,11 +136,31 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
     });
     files.add(out.join("meta.json"), serde_json::to_vec_pretty(&doc)?);
     if plan.plots {
-        add_plots(&mut files, out, &runs, &records, &summaries, true)?;
+        let title = "Success rate (95 % Wilson interval)";
+        add_plots(
+            &mut files,
+            out,
+            &runs,
+            &records,
+            &summaries,
+            true,
+            (title, &[]),
+        )?;
     }
     let written = commit(files, out)?;
+    let grouped: Vec<EpisodeRecord> = records
+        .iter()
+        .map(|r| EpisodeRecord {
+            planner: crate::registry::group_of(&r.planner)
+                .unwrap_or(&r.planner)
+                .to_string(),
+            trace: Vec::new(),
+            ..r.clone()
+        })
+        .collect();
     Ok(BenchReport {
         summaries,
+        pooled: Summary::all(&grouped),
         wall_s,
         written,
     })
@@ -245,7 +287,8 @@ pub(crate) fn scenarios_meta(
     Ok(out)
 }
 
-/// Queues the figures of a run: success rates, time and swing box plots and, per
+/// Queues the figures of a run: success rates (titled `success_title`, with `reference`
+/// values, (planner, scenario, rate), marked beside the bars), time and swing box plots and, per
 /// scenario, the lift paths from above and from the side, and (with `swing_traces`) the
 /// swing of a typical episode per planner.
 pub(crate) fn add_plots(
@@ -255,6 +298,7 @@ pub(crate) fn add_plots(
     records: &[EpisodeRecord],
     summaries: &[Summary],
     swing_traces: bool,
+    (success_title, reference): (&str, &[(String, String, f64)]),
 ) -> Result<(), BenchError> {
     let wide = (1100, 620);
     let mut add = |v: Vec<(PathBuf, Vec<u8>)>| {
@@ -266,8 +310,8 @@ pub(crate) fn add_plots(
         out,
         "success",
         wide,
-        &|a| plots::success(a, summaries),
-        &|a| plots::success(a, summaries),
+        &|a| plots::success(a, summaries, success_title, reference),
+        &|a| plots::success(a, summaries, success_title, reference),
     )?);
     let time = |r: &EpisodeRecord| r.time_s;
     let swing = |r: &EpisodeRecord| r.max_swing_deg;

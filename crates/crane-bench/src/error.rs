@@ -41,20 +41,37 @@ pub enum BuildError {
     /// The PPO checkpoint could not be loaded.
     #[error(transparent)]
     Ppo(#[from] crane_ppo::PpoError),
-    /// The policy was trained for the other task kind.
+    /// The policy was trained on another task than the protocol runs on the scenario.
     #[error(
-        "{} is a policy for {trained} scenarios; scenario `{scenario}` is {task}",
+        "{} is a policy trained on {trained} scenes; the {protocol} protocol runs a policy trained on {expected} scenes on `{scenario}`",
         path.display()
     )]
     WrongTask {
         /// The checkpoint.
         path: PathBuf,
-        /// The task kind it was trained on.
+        /// The task kind it was trained on (`mixed` for both).
         trained: String,
+        /// The protocol.
+        protocol: String,
+        /// The task kind the protocol's policy for the scenario is trained on.
+        expected: String,
         /// The scenario it was asked to run.
         scenario: String,
-        /// That scenario's task kind.
-        task: String,
+    },
+    /// The policy reads another observation layout than its model's recipes train.
+    #[error(
+        "{} reads the `{layout}` observation layout; model `{model}` is trained with `{expected}`",
+        path.display()
+    )]
+    WrongLayout {
+        /// The checkpoint.
+        path: PathBuf,
+        /// The layout it reads.
+        layout: String,
+        /// The model it was registered as.
+        model: String,
+        /// The model's layout.
+        expected: String,
     },
     /// The policy reads another number of observation values than the scenario gives.
     #[error(
@@ -96,6 +113,16 @@ pub enum BenchError {
         name: String,
         /// Why it cannot run.
         why: Unavailable,
+    },
+    /// A planner could not be built for a scenario (checked before any episode).
+    #[error("planner `{planner}` on scenario `{scenario}`: {source}")]
+    Build {
+        /// The planner.
+        planner: String,
+        /// The scenario.
+        scenario: String,
+        /// Why.
+        source: Box<BuildError>,
     },
     /// The selection holds no planner.
     #[error("no planner to run")]

@@ -33,6 +33,7 @@ pub mod paper;
 pub mod plots;
 pub mod registry;
 pub mod run;
+pub mod stats;
 
 pub use bench::{BenchPlan, BenchReport, run_benchmark};
 pub use error::{BenchError, BuildError, Unavailable};

@@ -1,14 +1,18 @@
 //! The paper's Table 3 (Xiao et al., section 3.2) with this workspace's planners: the
 //! four evaluation tasks (loading and unloading, without and with the fence), 100
-//! seeded targets each, for PPO models #1 and #2 (seed 0, with the range over their
-//! training seeds), the extended-state model, `rrt-mpc` and `direct-mpc`.
+//! seeded targets each, for every training seed of the PPO models under both protocols
+//! (the paper's: models #1, #2 and the extended one trained on loading scenes only and
+//! run on every task; per task: #1 and #2 with one policy per task), `rrt-mpc` and
+//! `direct-mpc`.
 //!
 //! [`write_table3`] writes into [`TablePlan::out`] (`results/paper/` for
-//! `paper-table3`): `table3.csv` (one row per planner and task), `table3.md` (the same
-//! beside the paper's numbers), `episodes.csv` and `summary.csv` of every run behind
-//! it, `meta.json`, and the figures: success rates, time and swing box plots, the lift
-//! paths of each task (Figures 6 and 7) and the learning curves of the models
-//! (Figure 3).
+//! `paper-table3`): `table3.csv` (one row per planner and task: the mean over seeds,
+//! the interquartile mean, a stratified bootstrap interval, the range), `table3_seeds.csv`
+//! (one row per PPO training seed and task), `table3.md` (the same beside the paper's
+//! numbers), `episodes.csv` and `summary.csv` of every run behind it, `meta.json`, and
+//! the figures: success rates with the paper's values marked, time and swing box plots,
+//! the lift paths of each task (Figures 6 and 7) and the learning curves of the models
+//! (Figure 3: the mean over seeds with the interquartile band).
 
 use std::num::{NonZeroU32, NonZeroUsize};
 use std::path::{Path, PathBuf};
@@ -18,47 +22,67 @@ use std::time::Instant;
 use crane_core::{Scenario, TaskKind};
 
 use crate::bench::{
-    EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, commit, csv, run_all, scenarios_meta,
+    EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, commit, csv, preflight, run_all,
+    scenarios_meta,
 };
 use crate::error::BenchError;
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
 use crate::output::{PendingFiles, git_revision, machine, num, versions};
-use crate::plots::{self, Curve};
-use crate::registry::{PlannerEntry, Registry, models_dir};
+use crate::plots::{self, Band, Curve};
+use crate::registry::{PlannerEntry, Protocol, Registry, group_of, models_dir, run_dir_in};
+use crate::stats;
 
-/// The planners of the table, in row order.
-pub const TABLE_PLANNERS: [&str; 5] = [
+/// The planners of the table, in row order: a PPO model's name stands for all its
+/// training seeds.
+pub const TABLE_PLANNERS: [&str; 7] = [
     "ppo-model1",
     "ppo-model2",
     "ppo-extended",
+    "ppo-model1-pertask",
+    "ppo-model2-pertask",
     "rrt-mpc",
     "direct-mpc",
 ];
 
 /// The paper's Table 3 (success rate over 100 targets, tasks in [`EVALUATION_SETS`]
-/// order).
+/// order), for the rows of the paper's protocol.
 pub const PAPER_TABLE3: [(&str, [f64; 4]); 2] = [
     ("ppo-model1", [1.00, 0.99, 1.00, 0.98]),
     ("ppo-model2", [1.00, 0.54, 0.98, 0.47]),
 ];
 
 /// Column names of `table3.csv`.
-pub const TABLE3_COLUMNS: [&str; 15] = [
+pub const TABLE3_COLUMNS: [&str; 17] = [
     "planner",
+    "protocol",
     "task",
+    "seeds",
     "episodes",
     "success_rate",
-    "time_s_median",
-    "max_swing_deg_median",
-    "seeds",
+    "success_rate_iqm",
+    "success_ci_low",
+    "success_ci_high",
     "success_rate_min",
     "success_rate_max",
-    "time_s_median_min",
-    "time_s_median_max",
-    "max_swing_deg_median_min",
-    "max_swing_deg_median_max",
-    "paper_success_rate",
     "placement_rate",
+    "placement_ci_low",
+    "placement_ci_high",
+    "time_s_median",
+    "max_swing_deg_median",
+    "paper_success_rate",
+];
+
+/// Column names of `table3_seeds.csv`.
+pub const TABLE3_SEEDS_COLUMNS: [&str; 9] = [
+    "planner",
+    "protocol",
+    "task",
+    "seed",
+    "episodes",
+    "success_rate",
+    "placement_rate",
+    "time_s_median",
+    "max_swing_deg_median",
 ];
 
 /// How to run Table 3 and where to write it.
@@ -89,23 +113,60 @@ pub struct TableReport {
     pub written: Vec<PathBuf>,
 }
 
-/// One row of `table3.csv`.
+/// One training seed's (or a classical planner's) run of one task.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Row {
-    /// Planner name (the registered, seed-0 model for PPO).
-    pub planner: String,
-    /// Task (evaluation scenario) name.
-    pub task: String,
-    /// Summary of the registered planner.
-    pub main: Summary,
-    /// Summaries of every training seed (the registered one first); one for others.
-    pub seeds: Vec<Summary>,
+pub struct SeedRun {
+    /// The training seed; `None` for a planner that is not trained.
+    pub seed: Option<u64>,
+    /// Its summary (success by the paper's criterion, reached).
+    pub summary: Summary,
+    /// Each episode's success (reached), in episode order.
+    pub reached: Vec<bool>,
+    /// Each episode's placement, in episode order.
+    pub placed: Vec<bool>,
 }
 
-/// The registered model's seed variants: `ppo-model1` -> `ppo-model1-seed1`, ...
-fn variants<'a>(planner: &str, all: &'a [PlannerEntry]) -> Vec<&'a PlannerEntry> {
-    let prefix = format!("{planner}-seed");
-    all.iter().filter(|e| e.name.starts_with(&prefix)).collect()
+/// One row of `table3.csv`: a planner (every seed of a PPO model) on one task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Planner name (a PPO model's group name, `ppo-model1`).
+    pub planner: String,
+    /// `paper` or `per-task` for PPO models, `none` for the others.
+    pub protocol: String,
+    /// Task (evaluation scenario) name.
+    pub task: String,
+    /// The seeds' runs, in seed order (one for a classical planner).
+    pub seeds: Vec<SeedRun>,
+    /// The summary of all seeds' episodes pooled (for the medians).
+    pub pooled: Summary,
+}
+
+impl Row {
+    fn rates(&self, f: fn(&SeedRun) -> f64) -> Vec<f64> {
+        self.seeds.iter().map(f).collect()
+    }
+
+    /// Each seed's success rate (reached).
+    pub fn success_rates(&self) -> Vec<f64> {
+        self.rates(|s| s.summary.success_rate)
+    }
+
+    /// Each seed's placement rate.
+    pub fn placement_rates(&self) -> Vec<f64> {
+        self.rates(|s| s.summary.placement_rate[0])
+    }
+
+    /// The bootstrap interval of the mean success rate.
+    pub fn success_interval(&self) -> (f64, f64) {
+        let v: Vec<Vec<bool>> = self.seeds.iter().map(|s| s.reached.clone()).collect();
+        stats::bootstrap_interval(&v)
+    }
+
+    /// The bootstrap interval of the mean placement rate.
+    pub fn placement_interval(&self) -> (f64, f64) {
+        let v: Vec<Vec<bool>> = self.seeds.iter().map(|s| s.placed.clone()).collect();
+        stats::bootstrap_interval(&v)
+    }
 }
 
 fn range(xs: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -124,28 +185,58 @@ pub fn table3_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
     w.write_record(TABLE3_COLUMNS)
         .map_err(std::io::Error::other)?;
     for r in rows {
-        let (s_lo, s_hi) = range(r.seeds.iter().map(|s| s.success_rate));
-        let (t_lo, t_hi) = range(r.seeds.iter().map(|s| s.time_s[0]));
-        let (w_lo, w_hi) = range(r.seeds.iter().map(|s| s.max_swing_deg[0]));
+        let rates = r.success_rates();
+        let (lo, hi) = r.success_interval();
+        let (min, max) = range(rates.iter().copied());
+        let (plo, phi) = r.placement_interval();
         let paper = paper_value(&r.planner, &r.task).map_or(String::new(), |v| num(v, 2));
+        let episodes = r.seeds.first().map_or(0, |s| s.summary.episodes);
         w.write_record([
             r.planner.clone(),
+            r.protocol.clone(),
             r.task.clone(),
-            r.main.episodes.to_string(),
-            num(r.main.success_rate, 2),
-            num(r.main.time_s[0], 2),
-            num(r.main.max_swing_deg[0], 3),
             r.seeds.len().to_string(),
-            num(s_lo, 2),
-            num(s_hi, 2),
-            num(t_lo, 2),
-            num(t_hi, 2),
-            num(w_lo, 3),
-            num(w_hi, 3),
+            episodes.to_string(),
+            num(stats::mean(&rates), 4),
+            num(stats::iqm(&rates), 4),
+            num(lo, 4),
+            num(hi, 4),
+            num(min, 2),
+            num(max, 2),
+            num(stats::mean(&r.placement_rates()), 4),
+            num(plo, 4),
+            num(phi, 4),
+            num(r.pooled.time_s[0], 2),
+            num(r.pooled.max_swing_deg[0], 3),
             paper,
-            num(r.main.placement_rate[0], 2),
         ])
         .map_err(std::io::Error::other)?;
+    }
+    w.into_inner()
+        .map_err(|e| std::io::Error::other(e.to_string()))
+}
+
+/// The bytes of `table3_seeds.csv`: one row per PPO model, task and training seed.
+pub fn table3_seeds_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(TABLE3_SEEDS_COLUMNS)
+        .map_err(std::io::Error::other)?;
+    for r in rows {
+        for s in &r.seeds {
+            let Some(seed) = s.seed else { continue };
+            w.write_record([
+                r.planner.clone(),
+                r.protocol.clone(),
+                r.task.clone(),
+                seed.to_string(),
+                s.summary.episodes.to_string(),
+                num(s.summary.success_rate, 2),
+                num(s.summary.placement_rate[0], 2),
+                num(s.summary.time_s[0], 2),
+                num(s.summary.max_swing_deg[0], 3),
+            ])
+            .map_err(std::io::Error::other)?;
+        }
     }
     w.into_inner()
         .map_err(|e| std::io::Error::other(e.to_string()))
@@ -167,25 +258,20 @@ fn pct(x: f64) -> String {
     }
 }
 
+fn pct1(x: f64) -> String {
+    if x.is_finite() {
+        format!("{:.1}", 100.0 * x)
+    } else {
+        "-".into()
+    }
+}
+
 fn fixed(x: f64, d: usize) -> String {
     if x.is_finite() {
         format!("{x:.d$}")
     } else {
         "-".into()
     }
-}
-
-/// A cell "value [lo-hi]" (the range only with several seeds).
-fn cell(main: f64, seeds: &[f64], show: &dyn Fn(f64) -> String) -> String {
-    let v = show(main);
-    if seeds.len() < 2 {
-        return v;
-    }
-    let (lo, hi) = range(seeds.iter().copied());
-    if lo.is_nan() {
-        return v;
-    }
-    format!("{v} [{}-{}]", show(lo), show(hi))
 }
 
 /// The Markdown text of `table3.md`.
@@ -200,42 +286,67 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
         v
     };
     let find = |p: &str, t: &str| rows.iter().find(|r| r.planner == p && r.task == t);
+    let protocol = |p: &str| {
+        rows.iter()
+            .find(|r| r.planner == p)
+            .map_or("", |r| r.protocol.as_str())
+    };
     let mut s = String::new();
     s.push_str("# Table 3, reproduced\n\n");
     s.push_str(
         "Made by `cargo run --release --bin paper-table3` (see README.md). Each task is a \
          fixed scenario file with 100 seeded random targets, the same targets for every \
-         planner. PPO models: the registered model (training seed 0), with the range over \
-         the training seeds in brackets where several were trained. `paper` rows: \
-         Xiao et al., Table 3. Success is the paper's criterion: the payload centre comes \
-         within the reach tolerance of the target; the placement rate (reached, then within \
-         the scenario's placement limits at the end of its placement window) is given \
-         beside it.\n\n",
+         planner and seed. PPO models are reported over all their training seeds (fixed \
+         before training, none left out) under two protocols: `paper`, the paper's, one \
+         policy trained on the loading scenes only and run on all four tasks (unloading \
+         tests generalisation); `per-task`, one policy per task trained on that task's \
+         scenes. Success is the paper's criterion: the payload centre comes within the \
+         reach tolerance of the target; the placement rate (reached, then within the \
+         scenario's placement limits at the end of its placement window) is given beside \
+         it. `paper` rows: Xiao et al., Table 3, one model each.\n\n",
     );
     let header = |s: &mut String, title: &str| {
-        s.push_str(&format!("## {title}\n\n| planner |"));
+        s.push_str(&format!("## {title}\n\n| planner | protocol | seeds |"));
         for t in tasks {
             s.push_str(&format!(" {t} |"));
         }
-        s.push_str("\n|---|");
+        s.push_str("\n|---|---|---|");
         for _ in tasks {
             s.push_str("---|");
         }
         s.push('\n');
     };
-    header(&mut s, "Success rate (%)");
-    for p in &planners {
-        s.push_str(&format!("| {p} |"));
+    let line = |s: &mut String, p: &str, cell: &dyn Fn(&Row) -> String| {
+        let n = rows
+            .iter()
+            .find(|r| r.planner == p)
+            .map_or(0, |r| r.seeds.len());
+        s.push_str(&format!("| {p} | {} | {n} |", protocol(p)));
         for t in tasks {
-            let c = find(p, t).map_or("-".into(), |r| {
-                let seeds: Vec<f64> = r.seeds.iter().map(|x| x.success_rate).collect();
-                cell(r.main.success_rate, &seeds, &pct)
-            });
+            let c = find(p, t).map_or("-".into(), cell);
             s.push_str(&format!(" {c} |"));
         }
         s.push('\n');
+    };
+    header(
+        &mut s,
+        "Success rate (%): mean over seeds [95 % stratified bootstrap interval]",
+    );
+    for p in &planners {
+        line(&mut s, p, &|r| {
+            let (lo, hi) = r.success_interval();
+            format!(
+                "{} [{}-{}]",
+                pct1(stats::mean(&r.success_rates())),
+                pct1(lo),
+                pct1(hi)
+            )
+        });
         if let Some((_, v)) = PAPER_TABLE3.iter().find(|(n, _)| n == p) {
-            s.push_str(&format!("| paper, {} |", p.trim_start_matches("ppo-")));
+            s.push_str(&format!(
+                "| paper, {} | | 1 |",
+                p.trim_start_matches("ppo-")
+            ));
             for t in tasks {
                 let i = EVALUATION_SETS.iter().position(|x| x == t);
                 s.push_str(&format!(" {} |", i.map_or("-".into(), |i| pct(v[i]))));
@@ -243,83 +354,152 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
             s.push('\n');
         }
     }
-    let metric = |s: &mut String, title: &str, f: fn(&Summary) -> f64, d: usize| {
-        s.push('\n');
-        header(s, title);
-        for p in &planners {
-            s.push_str(&format!("| {p} |"));
-            for t in tasks {
-                let c = find(p, t).map_or("-".into(), |r| {
-                    let seeds: Vec<f64> = r.seeds.iter().map(f).collect();
-                    cell(f(&r.main), &seeds, &|x| fixed(x, d))
-                });
-                s.push_str(&format!(" {c} |"));
-            }
-            s.push('\n');
-        }
-    };
-    metric(
+    s.push('\n');
+    header(
         &mut s,
-        "Placement rate (%): reached, then placed at the end of the placement window",
-        |x| 100.0 * x.placement_rate[0],
-        0,
+        "Success rate (%): interquartile mean over seeds (min-max)",
     );
-    metric(
+    for p in &planners {
+        line(&mut s, p, &|r| {
+            let rates = r.success_rates();
+            let (lo, hi) = range(rates.iter().copied());
+            format!("{} ({}-{})", pct1(stats::iqm(&rates)), pct(lo), pct(hi))
+        });
+    }
+    s.push('\n');
+    header(&mut s, "Success rate (%) of each seed, in seed order");
+    for p in &planners {
+        line(&mut s, p, &|r| {
+            r.success_rates()
+                .iter()
+                .map(|x| pct(*x))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        });
+    }
+    s.push('\n');
+    header(
         &mut s,
-        "Median time to target over successful episodes (s)",
-        |x| x.time_s[0],
-        1,
+        "Placement rate (%): reached, then placed at the end of the placement window; mean over seeds [interval]",
     );
-    metric(
+    for p in &planners {
+        line(&mut s, p, &|r| {
+            let (lo, hi) = r.placement_interval();
+            format!(
+                "{} [{}-{}]",
+                pct1(stats::mean(&r.placement_rates())),
+                pct1(lo),
+                pct1(hi)
+            )
+        });
+    }
+    s.push('\n');
+    header(
         &mut s,
-        "Median of the largest swing over successful episodes (deg)",
-        |x| x.max_swing_deg[0],
-        2,
+        "Median time to target over the successful episodes of all seeds (s)",
     );
+    for p in &planners {
+        line(&mut s, p, &|r| fixed(r.pooled.time_s[0], 1));
+    }
+    s.push('\n');
+    header(
+        &mut s,
+        "Median of the largest swing over the successful episodes of all seeds (deg)",
+    );
+    for p in &planners {
+        line(&mut s, p, &|r| fixed(r.pooled.max_swing_deg[0], 2));
+    }
     s.push_str(
-        "\nThe paper reports success rates only; its time and swing are shown for single \
-         episodes (Figures 4-7).\n",
+        "\nThe paper reports success rates only, of one model each; its time and swing are \
+         shown for single episodes (Figures 4-7).\n",
     );
     s
 }
 
-/// Reads the learning curves of the models in `dir` (`<model>/learning_curve.csv` and
-/// its seed variants `<model>_seed<k>/`), labelled `#1 seed 0`, ...
-fn curves(dir: &Path) -> Vec<(Curve, Curve)> {
+/// The learning-curve bands of Figure 3: per model and protocol, each training
+/// recipe's curves over its seeds (`<models>/<recipe>/seed<k>/learning_curve.csv`) as
+/// the mean and the interquartile range at each logged step. The per-task protocol's
+/// loading policies are the paper protocol's, so its unloading recipes are added alone.
+fn curve_bands(models: &Path) -> Result<Vec<(Band, Band)>, BenchError> {
+    let runs: [(&str, Protocol, TaskKind, &str); 5] = [
+        (
+            "model1",
+            Protocol::Paper,
+            TaskKind::Loading,
+            "#1, loading scenes (paper; per-task loading)",
+        ),
+        (
+            "model2",
+            Protocol::Paper,
+            TaskKind::Loading,
+            "#2, loading scene (paper; per-task loading)",
+        ),
+        (
+            "extended",
+            Protocol::Paper,
+            TaskKind::Loading,
+            "extended, loading scenes (paper)",
+        ),
+        (
+            "model1",
+            Protocol::PerTask,
+            TaskKind::Unloading,
+            "#1, unloading scenes (per-task)",
+        ),
+        (
+            "model2",
+            Protocol::PerTask,
+            TaskKind::Unloading,
+            "#2, unloading scene (per-task)",
+        ),
+    ];
     let mut out = Vec::new();
-    for (model, label) in [
-        ("model1", "#1 (desk and free scenes)"),
-        ("model2", "#2 (free scenes)"),
-        ("extended", "extended"),
-    ] {
-        for k in 0..10 {
-            let sub = if k == 0 {
-                model.to_string()
-            } else {
-                format!("{model}_seed{k}")
+    for (model, protocol, task, label) in runs {
+        let mut curves = Vec::new();
+        for seed in crate::registry::TRAIN_SEEDS {
+            let path = run_dir_in(models, model, protocol, task, seed).join("learning_curve.csv");
+            let Ok(text) = std::fs::read_to_string(&path) else {
+                continue;
             };
-            // One policy for both tasks, or one per task (`<model>/<task>/`).
-            let runs = [("", dir.join(&sub))]
-                .into_iter()
-                .chain(TaskKind::ALL.map(|t| (t.name(), dir.join(&sub).join(t.name()))));
-            for (task, run) in runs {
-                let path = run.join("learning_curve.csv");
-                let Ok(text) = std::fs::read_to_string(&path) else {
-                    continue;
-                };
-                let Ok(c) = crane_ppo::LearningCurve::from_csv(&text, &path) else {
-                    continue;
-                };
-                let name = if task.is_empty() {
-                    format!("{label} seed {k}")
-                } else {
-                    format!("{label} seed {k}, {task}")
-                };
-                out.push(curve_pair(&name, &c));
-            }
+            curves.push(crane_ppo::LearningCurve::from_csv(&text, &path)?);
         }
+        if curves.is_empty() {
+            continue;
+        }
+        let label = format!("{label}, {} seeds", curves.len());
+        let band = |f: fn(&crane_ppo::CurveRow) -> f64| Band {
+            label: label.clone(),
+            points: band_points(&curves, f),
+        };
+        out.push((band(|r| r.mean_return), band(|r| r.success_rate)));
     }
-    out
+    Ok(out)
+}
+
+/// At each step logged by every curve: (step, mean, first quartile, third quartile)
+/// of `f` over the curves.
+fn band_points(
+    curves: &[crane_ppo::LearningCurve],
+    f: fn(&crane_ppo::CurveRow) -> f64,
+) -> Vec<(f64, f64, f64, f64)> {
+    let n = curves.iter().map(|c| c.rows.len()).min().unwrap_or(0);
+    (0..n)
+        .filter(|&i| {
+            curves
+                .iter()
+                .all(|c| c.rows[i].steps == curves[0].rows[i].steps)
+        })
+        .map(|i| {
+            let mut v: Vec<f64> = curves.iter().map(|c| f(&c.rows[i])).collect();
+            v.sort_by(f64::total_cmp);
+            (
+                curves[0].rows[i].steps as f64,
+                stats::mean(&v),
+                stats::quantile_sorted(&v, 0.25),
+                stats::quantile_sorted(&v, 0.75),
+            )
+        })
+        .collect()
 }
 
 /// The return and the success curve of one training run, labelled `name`.
@@ -394,27 +574,57 @@ pub fn plot_run_curve(run_dir: &Path) -> Result<(), BenchError> {
     Ok(())
 }
 
-/// Runs Table 3 with `registry`'s [`TABLE_PLANNERS`] (each must be registered and able
-/// to run here) and the seed variants of [`Registry::seed_variants`] that can run, and
-/// writes its files into `plan.out` (all or, on an error, none).
+/// Adds Figure 3 (returns and success, the mean over seeds with the interquartile
+/// band per model and protocol) under `stem`.
+fn add_band_plots(
+    files: &mut PendingFiles,
+    out: &Path,
+    stem: &str,
+    bands: &[(Band, Band)],
+) -> Result<(), BenchError> {
+    let ret: Vec<Band> = bands.iter().map(|(r, _)| r.clone()).collect();
+    let ok: Vec<Band> = bands.iter().map(|(_, o)| o.clone()).collect();
+    let figures = [
+        (
+            "return",
+            &ret,
+            "Episode return during training (last 100 episodes): mean over seeds, interquartile band",
+            "mean return",
+        ),
+        (
+            "success",
+            &ok,
+            "Training success at the curriculum's tolerance: mean over seeds, interquartile band",
+            "success rate",
+        ),
+    ];
+    for (suffix, bands, title, y_desc) in figures {
+        for (p, b) in plots::render(
+            out,
+            &format!("{stem}_{suffix}"),
+            (1100, 650),
+            &|a| plots::band_curves(a, bands, title, y_desc),
+            &|a| plots::band_curves(a, bands, title, y_desc),
+        )? {
+            files.add(p, b);
+        }
+    }
+    Ok(())
+}
+
+/// Runs Table 3 with `registry`'s [`TABLE_PLANNERS`] (each must be registered, every
+/// seed of a PPO model able to run here and every planner buildable for every task,
+/// checked before any episode) and writes its files into `plan.out` (all or, on an
+/// error, none).
 pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport, BenchError> {
     let t0 = Instant::now();
-    let mut main: Vec<PlannerEntry> = Vec::new();
-    for name in TABLE_PLANNERS {
-        main.push(registry.require(name)?);
-    }
-    let seeds = Registry::seed_variants();
-    let extra: Vec<PlannerEntry> = seeds
-        .entries
-        .iter()
-        .filter(|e| (e.available)().is_ok())
-        .copied()
-        .collect();
-    let entries: Vec<PlannerEntry> = main.iter().chain(extra.iter()).copied().collect();
+    let names: Vec<String> = TABLE_PLANNERS.iter().map(|s| s.to_string()).collect();
+    let entries = registry.select(Some(&names))?;
     let mut scenarios = Vec::new();
     for t in EVALUATION_SETS {
         scenarios.push(Arc::new(Scenario::by_name(t)?));
     }
+    preflight(&scenarios, &entries)?;
     let (records, runs) = run_all(
         &scenarios,
         &entries,
@@ -430,27 +640,25 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     )?;
     let wall_s = t0.elapsed().as_secs_f64();
     let summaries = Summary::all(&records);
-    let get = |p: &str, t: &str| {
-        summaries
-            .iter()
-            .find(|s| s.planner == p && s.scenario == t)
-            .cloned()
-    };
     let tasks: Vec<String> = EVALUATION_SETS.iter().map(|s| s.to_string()).collect();
-    let mut rows = Vec::new();
-    for e in &main {
-        for t in &tasks {
-            let Some(m) = get(e.name, t) else { continue };
-            let mut seeds = vec![m.clone()];
-            for v in variants(e.name, &extra) {
-                seeds.extend(get(v.name, t));
-            }
-            rows.push(Row {
-                planner: e.name.to_string(),
-                task: t.clone(),
-                main: m,
-                seeds,
-            });
+    let rows = table_rows(&records, &summaries, &entries, &tasks);
+    // The figures pool each PPO model's seeds under its name.
+    let pooled: Vec<EpisodeRecord> = records
+        .iter()
+        .map(|r| EpisodeRecord {
+            planner: group_of(&r.planner).unwrap_or(&r.planner).to_string(),
+            ..r.clone()
+        })
+        .collect();
+    // The success plot shows the table's mean over seeds and its bootstrap interval.
+    let mut pooled_summaries = Summary::all(&pooled);
+    for sum in &mut pooled_summaries {
+        if let Some(r) = rows
+            .iter()
+            .find(|r| r.planner == sum.planner && r.task == sum.scenario)
+        {
+            sum.success_rate = stats::mean(&r.success_rates());
+            (sum.success_ci_low, sum.success_ci_high) = r.success_interval();
         }
     }
     let out = &plan.out;
@@ -458,6 +666,10 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     files.add(
         out.join("table3.csv"),
         csv("table3.csv", table3_csv(&rows))?,
+    );
+    files.add(
+        out.join("table3_seeds.csv"),
+        csv("table3_seeds.csv", table3_seeds_csv(&rows))?,
     );
     let markdown = table3_md(&rows, &tasks);
     files.add(out.join("table3.md"), markdown.clone().into_bytes());
@@ -468,18 +680,22 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
         "versions": versions(),
         "planners": entries.iter().map(|e| e.name).collect::<Vec<_>>(),
         "models_dir": models_dir().display().to_string(),
+        "bootstrap": {
+            "resamples": stats::BOOTSTRAP_RESAMPLES,
+            "seed": stats::BOOTSTRAP_SEED,
+        },
         "scenarios": scenarios_meta(&runs, &entries)?,
         "threads": plan.threads.get(),
         "wall_time_s": if plan.timings { wall_s } else { 0.0 },
         "machine": machine(),
     });
     files.add(out.join("meta.json"), serde_json::to_vec_pretty(&doc)?);
-    add_figures(&mut files, out, &runs, &records, &summaries)?;
-    add_curve_plots(
+    add_figures(&mut files, out, &runs, &pooled, &pooled_summaries)?;
+    add_band_plots(
         &mut files,
         out,
         "fig3_learning_curve",
-        &curves(&models_dir()),
+        &curve_bands(&models_dir())?,
     )?;
     let written = commit(files, out)?;
     Ok(TableReport {
@@ -489,6 +705,68 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     })
 }
 
+/// The rows of the table: per planner of [`TABLE_PLANNERS`] and task, the runs of its
+/// seeds (of the entries that ran).
+fn table_rows(
+    records: &[EpisodeRecord],
+    summaries: &[Summary],
+    entries: &[PlannerEntry],
+    tasks: &[String],
+) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for planner in TABLE_PLANNERS {
+        let members: Vec<&PlannerEntry> = entries
+            .iter()
+            .filter(|e| e.name == planner || group_of(e.name) == Some(planner))
+            .collect();
+        if members.is_empty() {
+            continue;
+        }
+        let protocol = if !planner.starts_with("ppo-") {
+            "none"
+        } else if planner.ends_with("-pertask") {
+            Protocol::PerTask.name()
+        } else {
+            Protocol::Paper.name()
+        };
+        for t in tasks {
+            let mut seeds = Vec::new();
+            let mut mine: Vec<&EpisodeRecord> = Vec::new();
+            for e in &members {
+                let Some(summary) = summaries
+                    .iter()
+                    .find(|s| s.planner == e.name && &s.scenario == t)
+                else {
+                    continue;
+                };
+                let recs: Vec<&EpisodeRecord> = records
+                    .iter()
+                    .filter(|r| r.planner == e.name && &r.scenario == t)
+                    .collect();
+                let seed = group_of(e.name).and_then(|g| e.name[g.len() + 2..].parse::<u64>().ok());
+                seeds.push(SeedRun {
+                    seed,
+                    summary: summary.clone(),
+                    reached: recs.iter().map(|r| r.reached).collect(),
+                    placed: recs.iter().map(|r| r.placed).collect(),
+                });
+                mine.extend(recs);
+            }
+            if seeds.is_empty() {
+                continue;
+            }
+            rows.push(Row {
+                planner: planner.to_string(),
+                protocol: protocol.to_string(),
+                task: t.clone(),
+                seeds,
+                pooled: Summary::of(&mine),
+            });
+        }
+    }
+    rows
+}
+
 fn add_figures(
     files: &mut PendingFiles,
     out: &Path,
@@ -496,18 +774,17 @@ fn add_figures(
     records: &[EpisodeRecord],
     summaries: &[Summary],
 ) -> Result<(), BenchError> {
-    // The seed variants are in the table's ranges, not in the figures.
-    let main: Vec<EpisodeRecord> = records
+    let paper: Vec<(String, String, f64)> = PAPER_TABLE3
         .iter()
-        .filter(|r| TABLE_PLANNERS.contains(&r.planner.as_str()))
-        .cloned()
+        .flat_map(|(p, v)| {
+            EVALUATION_SETS
+                .iter()
+                .zip(v)
+                .map(|(t, x)| (p.to_string(), t.to_string(), *x))
+        })
         .collect();
-    let sums: Vec<Summary> = summaries
-        .iter()
-        .filter(|s| TABLE_PLANNERS.contains(&s.planner.as_str()))
-        .cloned()
-        .collect();
-    add_plots(files, out, runs, &main, &sums, false)
+    let title = "Success rate (reached): mean over seeds, 95 % stratified bootstrap interval";
+    add_plots(files, out, runs, records, summaries, false, (title, &paper))
 }
 
 #[cfg(test)]
@@ -518,15 +795,15 @@ mod tests {
         Summary {
             scenario: task.into(),
             planner: planner.into(),
-            episodes: 100,
-            successes: (rate * 100.0) as u32,
+            episodes: 4,
+            successes: (rate * 4.0) as u32,
             success_rate: rate,
             success_ci_low: 0.0,
             success_ci_high: 1.0,
             time_s: [time, time, time],
             time_ratio_median: f64::NAN,
             reach_rate: [rate, 0.0, 1.0],
-            placement_rate: [0.0, 0.0, 1.0],
+            placement_rate: [rate / 2.0, 0.0, 1.0],
             place_time_ratio_median: f64::NAN,
             max_swing_deg: [1.0, 1.0, 1.0],
             plan_ms_mean: 0.0,
@@ -536,28 +813,59 @@ mod tests {
         }
     }
 
+    fn run(seed: u64, hits: usize) -> SeedRun {
+        let reached: Vec<bool> = (0..4).map(|i| i < hits).collect();
+        SeedRun {
+            seed: Some(seed),
+            summary: summary(
+                &format!("ppo-model1-s{seed}"),
+                "loading_fence",
+                hits as f64 / 4.0,
+                12.0,
+            ),
+            placed: reached.iter().map(|_| false).collect(),
+            reached,
+        }
+    }
+
     #[test]
-    fn rows_carry_the_seed_range_and_the_paper_value() {
-        let m = summary("ppo-model1", "loading_fence", 0.97, 12.0);
+    fn rows_carry_every_seed_the_mean_the_iqm_and_the_paper_value() {
+        let seeds = vec![run(0, 4), run(1, 2), run(2, 3), run(3, 1), run(4, 4)];
         let rows = vec![Row {
             planner: "ppo-model1".into(),
+            protocol: "paper".into(),
             task: "loading_fence".into(),
-            main: m.clone(),
-            seeds: vec![
-                m,
-                summary("x", "loading_fence", 0.91, 14.0),
-                summary("y", "loading_fence", 1.0, 11.5),
-            ],
+            pooled: summary("ppo-model1", "loading_fence", 0.7, 12.0),
+            seeds,
         }];
         let text = String::from_utf8(table3_csv(&rows).unwrap()).unwrap();
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap(), TABLE3_COLUMNS.join(","));
+        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+        // Rates 1, 0.5, 0.75, 0.25, 1: mean 0.7; IQM of 0.5, 0.75, 1 = 0.75.
         assert_eq!(
-            lines.next().unwrap(),
-            "ppo-model1,loading_fence,100,0.97,12.00,1.000,3,0.91,1.00,11.50,14.00,1.000,1.000,0.99,0.00"
+            &row[..7],
+            [
+                "ppo-model1",
+                "paper",
+                "loading_fence",
+                "5",
+                "4",
+                "0.7000",
+                "0.7500"
+            ]
+        );
+        assert_eq!(&row[9..11], ["0.25", "1.00"]);
+        assert_eq!(row[16], "0.99");
+        let seeds = String::from_utf8(table3_seeds_csv(&rows).unwrap()).unwrap();
+        assert_eq!(seeds.lines().count(), 6);
+        assert!(
+            seeds.contains("ppo-model1,paper,loading_fence,3,4,0.25,0.12,12.00,1.000"),
+            "{seeds}"
         );
         let md = table3_md(&rows, &["loading_fence".to_string()]);
-        assert!(md.contains("| ppo-model1 | 97 [91-100] |"), "{md}");
-        assert!(md.contains("| paper, model1 | 99 |"), "{md}");
+        assert!(md.contains("| ppo-model1 | paper | 5 | 70.0 ["), "{md}");
+        assert!(md.contains("| 100 / 50 / 75 / 25 / 100 |"), "{md}");
+        assert!(md.contains("| paper, model1 | | 1 | 99 |"), "{md}");
     }
 }

@@ -108,17 +108,17 @@ fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, PlotError> {
     Ok(out.into_inner())
 }
 
-/// Success rate per planner and scenario with 95 % Wilson intervals.
-pub fn success<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Summary]) -> PlotResult {
+/// Success rate per planner and scenario with the summaries' 95 % intervals, titled `title`;
+/// `reference` values (planner, scenario, rate) are drawn as black bars across.
+pub fn success<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    s: &[Summary],
+    title: &str,
+    reference: &[(String, String, f64)],
+) -> PlotResult {
     let scenarios = unique(s.iter().map(|x| x.scenario.as_str()));
     let planners = unique(s.iter().map(|x| x.planner.as_str()));
-    let mut chart = grouped_chart(
-        area,
-        "Success rate (95 % Wilson interval)",
-        &scenarios,
-        1.3,
-        "success rate",
-    )?;
+    let mut chart = grouped_chart(area, title, &scenarios, 1.3, "success rate")?;
     let width = 0.8 / planners.len().max(1) as f64;
     for (pi, p) in planners.iter().enumerate() {
         let c = colour(pi);
@@ -145,6 +145,29 @@ pub fn success<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Summary])
             ))
         });
         chart.draw_series(whiskers).map_err(err)?;
+        // The reference value of this planner (the paper's), a black bar across its own.
+        let marks = reference
+            .iter()
+            .filter(|(rp, _, _)| rp == p)
+            .filter_map(|(_, sc, v)| {
+                let g = scenarios.iter().position(|x| x == sc)? as f64;
+                let x0 = g + 0.1 + width * pi as f64;
+                Some(PathElement::new(
+                    vec![(x0 - width * 0.1, *v), (x0 + width, *v)],
+                    BLACK.stroke_width(4),
+                ))
+            })
+            .collect::<Vec<_>>();
+        if !marks.is_empty() {
+            chart.draw_series(marks).map_err(err)?;
+        }
+    }
+    if !reference.is_empty() {
+        chart
+            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+            .map_err(err)?
+            .label("the paper's value")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.stroke_width(4)));
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
@@ -479,6 +502,70 @@ pub fn paths<DB: DrawingBackend>(
 
 /// One learning curve: a label and (steps, value) points.
 pub type Curve = (String, Vec<(f64, f64)>);
+
+/// A labelled curve over several runs: (x, mean, first quartile, third quartile).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Band {
+    /// The legend's label.
+    pub label: String,
+    /// The points, in x order.
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+/// Curves over several runs (training seeds): each band's mean as a line and its
+/// interquartile range shaded, one colour and legend entry per band.
+pub fn band_curves<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    bands: &[Band],
+    title: &str,
+    y_desc: &str,
+) -> PlotResult {
+    let (mut x1, mut y0, mut y1) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, m, lo, hi) in bands.iter().flat_map(|b| b.points.iter()) {
+        x1 = x1.max(x);
+        y0 = y0.min(lo.min(m));
+        y1 = y1.max(hi.max(m));
+    }
+    if !(y0.is_finite() && y1.is_finite()) {
+        (y0, y1) = (0.0, 1.0);
+    }
+    let pad = ((y1 - y0) * 0.05).max(1e-3);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("environment steps")
+        .y_desc(y_desc)
+        .x_label_formatter(&|x| format!("{:.0}k", x / 1e3))
+        .draw()
+        .map_err(err)?;
+    for (i, b) in bands.iter().enumerate() {
+        let c = colour(i);
+        let outline: Vec<(f64, f64)> = b
+            .points
+            .iter()
+            .map(|p| (p.0, p.3))
+            .chain(b.points.iter().rev().map(|p| (p.0, p.2)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.2).filled())))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                b.points.iter().map(|p| (p.0, p.1)),
+                c.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(b.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerRight)
+}
 
 /// Learning curves (the paper's Figure 3): one line per training run, value against
 /// environment steps. Runs that share a label prefix before `" seed"` share a colour.

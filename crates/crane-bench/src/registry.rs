@@ -50,6 +50,10 @@ pub enum ControllerConfig {
         model: PathBuf,
         /// The observation layout the policy reads.
         layout: String,
+        /// The protocol that chose this policy for the scenario.
+        protocol: Protocol,
+        /// The policy's training seed.
+        train_seed: u64,
         /// The scenarios the policy was trained on, as its checkpoint records them.
         trained_on: String,
     },
@@ -224,7 +228,7 @@ fn rrt(
 }
 
 /// Where the trained PPO models live: `$CRANE_MODELS` if set, else the workspace's
-/// `results/models` (see [`model_path`]).
+/// `results/models` (see [`policy_file`]).
 pub fn models_dir() -> PathBuf {
     match std::env::var_os("CRANE_MODELS") {
         Some(d) => d.into(),
@@ -232,31 +236,76 @@ pub fn models_dir() -> PathBuf {
     }
 }
 
-/// The policy file of the registered PPO model `model` (`model1`, `model2`, `extended`)
-/// for a `task` scenario: `<models>/<model>/model.ppo` when the model is one policy for
-/// both tasks, else `<models>/<model>/<task>/model.ppo` (one policy trained per task, the
-/// layout of the committed models; docs/experiments.md says why).
-pub fn model_path(model: &str, task: TaskKind) -> PathBuf {
-    model_path_in(&models_dir(), model, task)
+/// How a PPO model's policies are trained and which one runs a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Protocol {
+    /// The paper's: one policy trained on the loading scenes only, run on every task
+    /// (the unloading tasks test generalisation).
+    Paper,
+    /// One policy per task, each trained on that task's scenes.
+    PerTask,
 }
 
-/// [`model_path`] under the models directory `models`.
-pub fn model_path_in(models: &std::path::Path, model: &str, task: TaskKind) -> PathBuf {
-    let dir = models.join(model);
-    let one = dir.join("model.ppo");
-    if one.is_file() {
-        one
-    } else {
-        dir.join(task.name()).join("model.ppo")
+impl Protocol {
+    /// The name in tables and file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Protocol::Paper => "paper",
+            Protocol::PerTask => "per-task",
+        }
+    }
+
+    /// The task whose scenes trained the policy that runs a `task` scenario.
+    pub fn trained_on(self, task: TaskKind) -> TaskKind {
+        match self {
+            Protocol::Paper => TaskKind::Loading,
+            Protocol::PerTask => task,
+        }
     }
 }
 
-fn model_available(model: &str) -> Result<(), Unavailable> {
-    let files: Vec<PathBuf> = TaskKind::ALL
+/// The training seeds of every PPO model, fixed before training; the harness entries
+/// `ppo-<model>-s<k>` run seed `k`, and a model's name stands for all of them.
+pub const TRAIN_SEEDS: [u64; 5] = [0, 1, 2, 3, 4];
+
+/// The observation layout that `model`'s recipes train (`extended` reads the extended
+/// layout, models #1 and #2 the paper's).
+pub fn model_layout(model: &str) -> &'static str {
+    if model == "extended" {
+        "extended"
+    } else {
+        "paper"
+    }
+}
+
+/// The run directory of `model`'s policy for `task` scenarios under `protocol`, trained
+/// with `seed`: `<models>/<recipe>/seed<seed>/`, the recipe being
+/// `recipes/<model>_<training task>.toml` (`model1_loading`, ...).
+pub fn run_dir_in(
+    models: &std::path::Path,
+    model: &str,
+    protocol: Protocol,
+    task: TaskKind,
+    seed: u64,
+) -> PathBuf {
+    models
+        .join(format!("{model}_{}", protocol.trained_on(task).name()))
+        .join(format!("seed{seed}"))
+}
+
+/// The policy file (`model.ppo`) of [`run_dir_in`] under [`models_dir`].
+pub fn policy_file(model: &str, protocol: Protocol, task: TaskKind, seed: u64) -> PathBuf {
+    run_dir_in(&models_dir(), model, protocol, task, seed).join("model.ppo")
+}
+
+fn ppo_available(model: &str, protocol: Protocol, seed: u64) -> Result<(), Unavailable> {
+    let mut files: Vec<PathBuf> = TaskKind::ALL
         .iter()
-        .map(|&t| model_path(model, t))
+        .map(|&t| policy_file(model, protocol, t, seed))
         .filter(|p| !p.is_file())
         .collect();
+    files.dedup();
     if files.is_empty() {
         Ok(())
     } else {
@@ -264,33 +313,63 @@ fn model_available(model: &str) -> Result<(), Unavailable> {
     }
 }
 
-fn ppo(model: &str, s: &Scenario) -> Result<PlannerPair, BuildError> {
-    ppo_at(&model_path(model, s.task), s)
+/// The PPO controller of `model` trained with `seed` for scenario `s` under `protocol`,
+/// refusing a file that does not load, a policy of another task than the protocol runs
+/// on `s`, another layout than the model's, or one that reads another number of values.
+fn ppo(
+    model: &str,
+    protocol: Protocol,
+    seed: u64,
+    s: &Scenario,
+) -> Result<PlannerPair, BuildError> {
+    ppo_at(
+        policy_file(model, protocol, s.task, seed),
+        model,
+        protocol,
+        seed,
+        s,
+    )
 }
 
-/// The PPO controller of the checkpoint at `path` for scenario `s`, refusing a policy of
-/// the other task kind or one that reads another number of values.
-fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, BuildError> {
-    let c = crane_ppo::PpoController::load(path)?;
+/// [`ppo`] with the policy file at `path`.
+fn ppo_at(
+    path: PathBuf,
+    model: &str,
+    protocol: Protocol,
+    seed: u64,
+    s: &Scenario,
+) -> Result<PlannerPair, BuildError> {
+    let c = crane_ppo::PpoController::load(&path)?;
     let env = c.policy().provenance().env.as_ref();
     let trained_on = env.map(|e| e.scene_names().join(", ")).unwrap_or_default();
+    let expected = protocol.trained_on(s.task);
     // Checkpoints written before the task was recorded carry no `task`: accepted.
     if let Some(trained) = env.and_then(|e| e.task)
-        && !trained.serves(s.task)
+        && trained.name() != expected.name()
     {
         return Err(BuildError::WrongTask {
-            path: path.to_path_buf(),
+            path,
             trained: trained.name().to_string(),
+            protocol: protocol.name().to_string(),
+            expected: expected.name().to_string(),
             scenario: s.name.clone(),
-            task: s.task.name().to_string(),
+        });
+    }
+    let layout = c.layout().name();
+    if layout != model_layout(model) {
+        return Err(BuildError::WrongLayout {
+            path,
+            layout: layout.to_string(),
+            model: model.to_string(),
+            expected: model_layout(model).to_string(),
         });
     }
     let want = c.layout().len(s);
     if want != c.policy().layout().len {
         return Err(BuildError::WrongInputs {
-            path: path.to_path_buf(),
+            path,
             reads: c.policy().layout().len,
-            layout: c.layout().name().to_string(),
+            layout: layout.to_string(),
             scenario: s.name.clone(),
             gives: want,
         });
@@ -301,8 +380,10 @@ fn ppo_at(path: &std::path::Path, s: &Scenario) -> Result<PlannerPair, BuildErro
         config: PlannerConfig {
             path_planner: None,
             controller: ControllerConfig::Ppo {
-                model: path.to_path_buf(),
-                layout: c.layout().name().to_string(),
+                model: path.clone(),
+                layout: layout.to_string(),
+                protocol,
+                train_seed: seed,
                 trained_on,
             },
         },
@@ -360,6 +441,38 @@ fn pair(
     })
 }
 
+/// The harness entry of one PPO model and training seed: `ppo-<model><suffix>-s<seed>`.
+macro_rules! ppo_seed {
+    ($model:literal, $suffix:literal, $protocol:expr, $seed:literal, $desc:literal) => {
+        PlannerEntry {
+            name: concat!("ppo-", $model, $suffix, "-s", $seed),
+            description: $desc,
+            build: |s| ppo($model, $protocol, $seed, s),
+            available: || ppo_available($model, $protocol, $seed),
+        }
+    };
+}
+
+/// The entries of one PPO model for every seed of [`TRAIN_SEEDS`].
+macro_rules! ppo_seeds {
+    ($model:literal, $suffix:literal, $protocol:expr, $desc:literal) => {
+        [
+            ppo_seed!($model, $suffix, $protocol, 0, $desc),
+            ppo_seed!($model, $suffix, $protocol, 1, $desc),
+            ppo_seed!($model, $suffix, $protocol, 2, $desc),
+            ppo_seed!($model, $suffix, $protocol, 3, $desc),
+            ppo_seed!($model, $suffix, $protocol, 4, $desc),
+        ]
+    };
+}
+
+/// The group of a per-seed entry name (`ppo-model1-s3` -> `ppo-model1`), if it is one.
+pub fn group_of(name: &str) -> Option<&str> {
+    let (group, seed) = name.rsplit_once("-s")?;
+    (name.starts_with("ppo-") && !seed.is_empty() && seed.bytes().all(|b| b.is_ascii_digit()))
+        .then_some(group)
+}
+
 /// The planners.
 #[derive(Debug, Clone, Default)]
 pub struct Registry {
@@ -377,7 +490,7 @@ impl Registry {
             available: always,
         };
         Registry {
-            entries: vec![
+            entries: [
                 e(
                     "direct-track",
                     "operator's direct path (up, across, down), proportional tip tracker",
@@ -413,72 +526,42 @@ impl Registry {
                     "RRT* lift path in joint space, tracked by the swing-suppression MPC",
                     |s| pair(PathSource::JointRrt, mpc, s),
                 ),
-                PlannerEntry {
-                    name: "ppo-model1",
-                    description: "PPO policy #1 (paper states), trained with the desk and scanners",
-                    build: |s| ppo("model1", s),
-                    available: || model_available("model1"),
-                },
-                PlannerEntry {
-                    name: "ppo-model2",
-                    description: "PPO policy #2 (paper states), trained without obstacles",
-                    build: |s| ppo("model2", s),
-                    available: || model_available("model2"),
-                },
-                PlannerEntry {
-                    name: "ppo-extended",
-                    description: "PPO policy, extended states (swing components, lidar ranges)",
-                    build: |s| ppo("extended", s),
-                    available: || model_available("extended"),
-                },
-            ],
+            ]
+            .into_iter()
+            .chain(ppo_seeds!("model1", "", Protocol::Paper,
+                "PPO #1 (paper states), trained on the loading scenes with the desk and scanners (the paper's protocol)"))
+            .chain(ppo_seeds!("model2", "", Protocol::Paper,
+                "PPO #2 (paper states), trained on the obstacle-free loading scene (the paper's protocol)"))
+            .chain(ppo_seeds!("extended", "", Protocol::Paper,
+                "PPO, extended states (swing components, lidar ranges), trained on the loading scenes (the paper's protocol)"))
+            .chain(ppo_seeds!("model1", "-pertask", Protocol::PerTask,
+                "PPO #1 (paper states), one policy per task, each trained on its task's scenes with obstacles"))
+            .chain(ppo_seeds!("model2", "-pertask", Protocol::PerTask,
+                "PPO #2 (paper states), one policy per task, each trained on its task's obstacle-free scene"))
+            .collect(),
         }
     }
 
-    /// The PPO models trained with the other seeds (`results/models/<model>_seed<k>`),
-    /// named `ppo-model1-seed1`, ...: `paper-table3` reports their range; they are not
-    /// in [`Self::builtin`], so `bench-planners` runs only the registered models.
-    pub fn seed_variants() -> Registry {
-        let e = |name, build: Constructor, available| PlannerEntry {
-            name,
-            description: "PPO model trained with another seed",
-            build,
-            available,
-        };
-        Registry {
-            entries: vec![
-                e(
-                    "ppo-model1-seed1",
-                    |s| ppo("model1_seed1", s),
-                    || model_available("model1_seed1"),
-                ),
-                e(
-                    "ppo-model1-seed2",
-                    |s| ppo("model1_seed2", s),
-                    || model_available("model1_seed2"),
-                ),
-                e(
-                    "ppo-model2-seed1",
-                    |s| ppo("model2_seed1", s),
-                    || model_available("model2_seed1"),
-                ),
-                e(
-                    "ppo-model2-seed2",
-                    |s| ppo("model2_seed2", s),
-                    || model_available("model2_seed2"),
-                ),
-                e(
-                    "ppo-extended-seed1",
-                    |s| ppo("extended_seed1", s),
-                    || model_available("extended_seed1"),
-                ),
-                e(
-                    "ppo-extended-seed2",
-                    |s| ppo("extended_seed2", s),
-                    || model_available("extended_seed2"),
-                ),
-            ],
+    /// The group names: `ppo-model1` for its seeds `ppo-model1-s0`, ..., in order; a
+    /// group name on the command line stands for every seed of its model.
+    pub fn groups(&self) -> Vec<&'static str> {
+        let mut out: Vec<&'static str> = Vec::new();
+        for e in &self.entries {
+            if let Some(g) = group_of(e.name)
+                && !out.contains(&g)
+            {
+                out.push(g);
+            }
         }
+        out
+    }
+
+    /// The entries of group `group` (see [`Self::groups`]).
+    pub fn group(&self, group: &str) -> Vec<&PlannerEntry> {
+        self.entries
+            .iter()
+            .filter(|e| group_of(e.name) == Some(group))
+            .collect()
     }
 
     /// The entry called `name`.
@@ -499,15 +582,33 @@ impl Registry {
         Ok(*e)
     }
 
-    /// The entries called `names`, in that order, each checked to run here; `None`
-    /// takes every entry that can run here. An unknown or unavailable name and an
+    /// The entries called `names`, in that order, each checked to run here (a group
+    /// name, `ppo-model1`, stands for every seed of its model whose files exist, and is
+    /// refused when none does); `None` takes every entry that can run here. An unknown or unavailable name and an
     /// empty choice are refused.
     pub fn select(&self, names: Option<&[String]>) -> Result<Vec<PlannerEntry>, BenchError> {
         let chosen: Vec<PlannerEntry> = match names {
-            Some(names) => names
-                .iter()
-                .map(|n| self.require(n))
-                .collect::<Result<_, _>>()?,
+            Some(names) => {
+                let mut v = Vec::new();
+                for n in names {
+                    let group = self.group(n);
+                    if group.is_empty() {
+                        v.push(self.require(n)?);
+                        continue;
+                    }
+                    // The seeds whose model files exist; none is an error.
+                    let trained: Vec<PlannerEntry> = group
+                        .iter()
+                        .filter(|e| (e.available)().is_ok())
+                        .map(|e| **e)
+                        .collect();
+                    if trained.is_empty() {
+                        v.push(self.require(group[0].name)?);
+                    }
+                    v.extend(trained);
+                }
+                v
+            }
             None => self.available().into_iter().copied().collect(),
         };
         if chosen.is_empty() {
@@ -530,25 +631,43 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_model_is_one_policy_or_one_per_task() {
-        let root = std::env::temp_dir().join(format!("crane-models-{}", std::process::id()));
-        let per_task = root.join("m").join("unloading");
-        std::fs::create_dir_all(&per_task).unwrap();
-        // One policy per task: each task gets its own file.
-        assert_eq!(
-            model_path_in(&root, "m", TaskKind::Loading),
-            root.join("m/loading/model.ppo")
-        );
-        assert_eq!(
-            model_path_in(&root, "m", TaskKind::Unloading),
-            root.join("m/unloading/model.ppo")
-        );
-        // A `model.ppo` in the model directory serves both tasks.
-        std::fs::write(root.join("m/model.ppo"), b"x").unwrap();
+    fn run_directories_follow_the_protocol_and_groups_hold_every_seed() {
+        let root = std::path::Path::new("/m");
+        // The paper's protocol runs the loading policy on every task.
         for t in TaskKind::ALL {
-            assert_eq!(model_path_in(&root, "m", t), root.join("m/model.ppo"));
+            assert_eq!(
+                run_dir_in(root, "model1", Protocol::Paper, t, 3),
+                root.join("model1_loading/seed3")
+            );
         }
-        std::fs::remove_dir_all(&root).unwrap();
+        assert_eq!(
+            run_dir_in(root, "model2", Protocol::PerTask, TaskKind::Unloading, 0),
+            root.join("model2_unloading/seed0")
+        );
+        assert_eq!(group_of("ppo-model1-s3"), Some("ppo-model1"));
+        assert_eq!(
+            group_of("ppo-model1-pertask-s0"),
+            Some("ppo-model1-pertask")
+        );
+        assert_eq!(group_of("rrt-mpc"), None);
+        assert_eq!(group_of("ppo-model1-sx"), None);
+        let reg = Registry::builtin();
+        let groups = reg.groups();
+        assert_eq!(
+            groups,
+            [
+                "ppo-model1",
+                "ppo-model2",
+                "ppo-extended",
+                "ppo-model1-pertask",
+                "ppo-model2-pertask"
+            ]
+        );
+        for g in groups {
+            let names: Vec<&str> = reg.group(g).iter().map(|e| e.name).collect();
+            let want: Vec<String> = TRAIN_SEEDS.iter().map(|k| format!("{g}-s{k}")).collect();
+            assert_eq!(names, want);
+        }
     }
 
     /// `loading_fence` with a non-default value in each planner table.
@@ -620,14 +739,18 @@ mod tests {
         assert!(err.to_string().contains("gian"), "{err}");
     }
 
+    /// A policy runs where its protocol puts it and nowhere else: the paper's protocol
+    /// runs a loading policy on unloading scenes, the per-task protocol refuses it there;
+    /// a policy of both tasks, of another layout than its model's, or a truncated file
+    /// is refused with its path in the message.
     #[test]
-    fn a_policy_of_one_task_is_refused_for_the_other() {
+    fn a_policy_is_refused_where_its_protocol_does_not_put_it() {
         let loading = Scenario::by_name("loading_free").unwrap();
         let unloading = Scenario::by_name("unloading_free").unwrap();
-        let committed = model_path("model1", TaskKind::Loading);
+        let committed = policy_file("model1", Protocol::Paper, TaskKind::Loading, 0);
         let mut ckpt = crane_ppo::Checkpoint::load(&committed).unwrap();
         let path = std::env::temp_dir().join(format!("crane-task-{}.ppo", std::process::id()));
-        let mut run = |task: Option<&str>, s: &Scenario| {
+        let mut run = |task: Option<&str>, model: &str, protocol: Protocol, s: &Scenario| {
             let env = ckpt
                 .meta
                 .env
@@ -639,14 +762,34 @@ mod tests {
                     .expect("a task name")
             });
             ckpt.save(&path).unwrap();
-            ppo_at(&path, s).map(|_| ()).map_err(|e| e.to_string())
+            ppo_at(path.clone(), model, protocol, 0, s)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
         };
-        assert_eq!(run(Some("loading"), &loading), Ok(()));
-        let err = run(Some("loading"), &unloading).unwrap_err();
-        assert!(err.contains("policy for loading"), "{err}");
-        assert_eq!(run(Some("mixed"), &unloading), Ok(()));
+        let paper = Protocol::Paper;
+        let per_task = Protocol::PerTask;
+        assert_eq!(run(Some("loading"), "model1", paper, &loading), Ok(()));
+        assert_eq!(run(Some("loading"), "model1", paper, &unloading), Ok(()));
+        let err = run(Some("loading"), "model1", per_task, &unloading).unwrap_err();
+        assert!(
+            err.contains("trained on loading scenes") && err.contains("per-task"),
+            "{err}"
+        );
+        let err = run(Some("unloading"), "model1", paper, &unloading).unwrap_err();
+        assert!(err.contains("trained on unloading scenes"), "{err}");
+        assert!(run(Some("mixed"), "model1", paper, &unloading).is_err());
         // Checkpoints from before the task was recorded are accepted.
-        assert_eq!(run(None, &unloading), Ok(()));
+        assert_eq!(run(None, "model1", paper, &unloading), Ok(()));
+        let err = run(Some("loading"), "extended", paper, &loading).unwrap_err();
+        assert!(err.contains("`paper` observation layout"), "{err}");
+        // A truncated file.
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+        let err = ppo_at(path.clone(), "model1", paper, 0, &loading)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(&path.display().to_string()), "{err}");
         std::fs::remove_file(&path).unwrap();
     }
 }

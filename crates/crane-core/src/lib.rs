@@ -26,6 +26,6 @@ pub use geometry::{SceneItem, SceneKind, StaticScene};
 pub use glamx::DVec3;
 pub use planning::{Budget, Controller, ControllerStats, CtrlError, PathPlanner, Plan, PlanError};
 pub use scenario::{
-    LidarSpec, Limits, PayloadSpec, RewardSpec, RopeSpec, Scenario, StartSurface, SuccessSpec,
-    TargetRegion, TaskKind,
+    LidarSees, LidarSpec, Limits, PayloadSpec, RewardSpec, RopeSpec, Scenario, StartSurface,
+    SuccessSpec, TargetRegion, TaskKind,
 };

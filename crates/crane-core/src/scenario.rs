@@ -398,6 +398,24 @@ pub struct LidarSpec {
     pub elevations_deg: Vec<f64>,
     /// Add one ray straight down.
     pub down_ray: bool,
+    /// What the rays hit (default `"obstacles"`).
+    #[serde(default)]
+    pub sees: LidarSees,
+}
+
+/// What the hook lidar's rays hit. The paper's simulator (PyBullet) casts its rays
+/// against every body, so its warning also fires near the truck, the ground and the
+/// crane; `obstacles` keeps the warning for what the task must avoid.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LidarSees {
+    /// Obstacles and environment items marked `lidar_visible` (not the terrain, the
+    /// truck, the ground or the crane).
+    #[default]
+    Obstacles,
+    /// Everything a ray test would hit but the hanging load itself: obstacles,
+    /// environment, terrain, truck, ground and the crane's column, boom and extension.
+    Everything,
 }
 
 impl LidarSpec {

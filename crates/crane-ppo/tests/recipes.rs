@@ -1,5 +1,5 @@
 //! The committed recipes reproduce the committed models: every run under `results/models`
-//! names its recipe and seed; the recipe resolves to the run's PPO configuration, reward
+//! (`<recipe>/seed<k>/`) names its recipe and seed; the recipe resolves to the run's PPO configuration, reward
 //! terms, scenes and curriculum as its `run.toml` records them, and a short prefix of the
 //! recipe's run writes the same learning-curve rows, byte for byte.
 
@@ -11,24 +11,29 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Every committed run: (run directory, recipe file, seed), the recipe named after the
-/// model (`model1_seed2/unloading` -> `recipes/model1_unloading.toml`).
+/// Every committed run: (run directory, recipe file, seed), a run directory being
+/// `results/models/<recipe>/seed<k>/` for `recipes/<recipe>.toml` trained with seed `k`.
 fn committed_runs() -> Vec<(PathBuf, PathBuf, u64)> {
     let models = root().join("results/models");
     let mut runs = Vec::new();
-    for model in std::fs::read_dir(&models).unwrap().flatten() {
-        if !model.path().is_dir() {
+    for recipe in std::fs::read_dir(&models).unwrap().flatten() {
+        if !recipe.path().is_dir() {
             continue;
         }
-        let name = model.file_name().to_string_lossy().into_owned();
-        let base = name.split("_seed").next().unwrap().to_string();
-        for task in ["loading", "unloading"] {
-            let dir = model.path().join(task);
-            if dir.join("run.toml").is_file() {
-                let recipe = root().join(format!("recipes/{base}_{task}.toml"));
-                let seed = run_toml(&dir)["config"]["seed"].as_integer().unwrap();
-                runs.push((dir, recipe, seed as u64));
-            }
+        let name = recipe.file_name().to_string_lossy().into_owned();
+        for run in std::fs::read_dir(recipe.path()).unwrap().flatten() {
+            let dir = run.path();
+            let Some(k) = run
+                .file_name()
+                .to_string_lossy()
+                .strip_prefix("seed")
+                .and_then(|k| k.parse::<u64>().ok())
+            else {
+                continue;
+            };
+            let seed = run_toml(&dir)["config"]["seed"].as_integer().unwrap();
+            assert_eq!(seed as u64, k, "{}", dir.display());
+            runs.push((dir, root().join(format!("recipes/{name}.toml")), k));
         }
     }
     runs.sort();
@@ -45,7 +50,13 @@ fn run_toml(dir: &Path) -> toml::Table {
 #[test]
 fn every_committed_run_has_its_recipe_and_they_resolve_to_its_settings() {
     let runs = committed_runs();
-    assert_eq!(runs.len(), 16, "{runs:?}");
+    // The paper's protocol: models #1, #2 and the extended one on loading, seeds 0 to 4.
+    for recipe in ["model1_loading", "model2_loading", "extended_loading"] {
+        for k in 0..5 {
+            let dir = root().join(format!("results/models/{recipe}/seed{k}"));
+            assert!(runs.iter().any(|r| r.0 == dir), "no run {}", dir.display());
+        }
+    }
     for (dir, file, seed) in &runs {
         let what = dir.display().to_string();
         let loaded = Recipe::load(file).unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -99,7 +110,13 @@ fn every_committed_run_has_its_recipe_and_they_resolve_to_its_settings() {
         );
         assert_eq!(loaded.recipe.steps, 1_000_000, "{what}");
         assert_eq!(loaded.recipe.checkpoint_every, 50_000, "{what}");
-        // The curriculum, stage by stage, from the run's own record of it.
+        // A run of train-ppo records its recipe whole: it is the file's.
+        if let Some(rec) = old.get("recipe") {
+            let rec: crane_ppo::Recipe = rec.clone().try_into().unwrap();
+            assert_eq!(rec, loaded.recipe, "{what}: recipe");
+            continue;
+        }
+        // Runs from before: the curriculum, stage by stage, from the run's own record.
         let c = loaded.recipe.curriculum.as_ref().unwrap();
         let oc = old["curriculum"].as_table().unwrap();
         let float = |v: &toml::Value| v.as_float().unwrap();

@@ -15,7 +15,8 @@ use crate::SimConfig;
 mod groups {
     use rapier3d::prelude::Group;
     pub const STATIC: Group = Group::GROUP_1;
-    /// Seen by the lidar: obstacles and environment.
+    /// Seen by the lidar: obstacles and environment (everything but the load with
+    /// `[lidar] sees = "everything"`).
     pub const LIDAR: Group = Group::GROUP_2;
     pub const CRANE: Group = Group::GROUP_3;
     pub const ROPE: Group = Group::GROUP_4;
@@ -102,6 +103,8 @@ impl CraneWorld {
             }
         };
 
+        // What the hook lidar sees (see `groups::LIDAR`).
+        let everything = scenario.lidar.sees == crane_core::LidarSees::Everything;
         // Static scene: one fixed collider per item.
         let mut start_surface = u128::MAX;
         for item in &scenario.scene.items {
@@ -109,7 +112,7 @@ impl CraneWorld {
             if item.name == scenario.start_surface.0 {
                 start_surface = id;
             }
-            let mut member = if item.lidar_visible {
+            let mut member = if item.lidar_visible || everything {
                 groups::STATIC | groups::LIDAR
             } else {
                 groups::STATIC
@@ -144,6 +147,11 @@ impl CraneWorld {
         let frames = [LinkFrame::Column, LinkFrame::Boom, LinkFrame::Extension];
         let mut crane_bodies = [RigidBodyHandle::invalid(); 3];
         let mut crane_colliders = Vec::new();
+        let crane_member = if everything {
+            groups::CRANE | groups::LIDAR
+        } else {
+            groups::CRANE
+        };
         for (k, frame) in frames.iter().enumerate() {
             let body =
                 RigidBodyBuilder::kinematic_position_based().pose(pose3(&poses.frame(*frame)));
@@ -160,7 +168,7 @@ impl CraneWorld {
                         ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
                     )
                     .collision_groups(InteractionGroups::new(
-                        groups::CRANE,
+                        crane_member,
                         groups::LOAD | groups::SCENE,
                         InteractionTestMode::And,
                     ));
@@ -398,7 +406,8 @@ impl CraneWorld {
             })
     }
 
-    /// Casts the lidar rays from `origin` against obstacles and environment only; writes
+    /// Casts the lidar rays from `origin` against what the scenario's lidar sees
+    /// (`[lidar] sees`: obstacles and environment, or everything but the load); writes
     /// the hit distances (or `range`) into `out`.
     pub fn lidar(&self, origin: DVec3, dirs: &[Vector], range: f32, out: &mut Vec<f32>) {
         out.clear();

@@ -249,3 +249,32 @@ fn the_swing_limit_costs_p4_only_when_the_scenario_says_so() {
     assert!(swing.info.lifted);
     assert_eq!(swing.info.reward_terms[3], 0.0);
 }
+
+/// With `[lidar] sees = "everything"` the rays also hit the truck under the resting
+/// column and the crane (as the paper's ray test does), never the hanging load; with the
+/// shipped `obstacles`, the obstacle-free scene gives no warning there (both after one
+/// control step of holding the tip).
+#[test]
+fn a_lidar_that_sees_everything_warns_over_the_truck() {
+    let base = common::scenario("unloading_free");
+    let mut all = (*base).clone();
+    all.lidar.sees = crane_core::LidarSees::Everything;
+    let observe = |s: crane_core::Scenario| {
+        let task = crane_core::Task::sample(std::sync::Arc::new(s), 3);
+        let mut e = crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env");
+        let tip = e.observe().tip_pos;
+        e.step(Action::TipTarget(tip)).obs
+    };
+    let obstacles = observe((*base).clone());
+    assert!(!obstacles.warning, "{:?}", obstacles.lidar_m);
+    let everything = observe(all);
+    assert!(everything.warning);
+    // The down ray (the last) passes the payload and meets the bed under it: the hook
+    // hangs above the payload, the bed's top 1.2 m above the ground.
+    let down = f64::from(*everything.lidar_m.last().expect("rays"));
+    let to_bed = everything.hook_pos.z - 1.2;
+    assert!(
+        (down - to_bed).abs() < 0.05,
+        "down ray {down} m, the bed {to_bed} m below"
+    );
+}
