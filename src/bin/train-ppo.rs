@@ -17,24 +17,31 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 /// curriculum. Writes into --out: model.ppo (the checkpoint chosen on validation
 /// targets), checkpoints/, learning_curve.csv and its plots, and run.toml (the resolved
 /// recipe, the seed, the stages, the selection and the speed).
+///
+/// A run killed at any moment continues with `train-ppo --resume <out>`: from the newest
+/// complete checkpoint, with the recipe and the seed stored in it, to the same learning
+/// curve, checkpoints and model.ppo as the uninterrupted run.
 #[derive(Debug, Parser)]
 #[command(name = "train-ppo", version, about, long_about)]
 struct Args {
-    /// The recipe file, e.g. recipes/model1_loading.toml.
+    /// The recipe file, e.g. recipes/model1_loading.toml (with --resume: the one stored
+    /// in the checkpoint unless given).
+    #[arg(long, required_unless_present = "resume")]
+    recipe: Option<PathBuf>,
+    /// Master seed of the run [default: 0; with --resume: the checkpoint's].
     #[arg(long)]
-    recipe: PathBuf,
-    /// Master seed of the run.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Output directory.
-    #[arg(long)]
-    out: PathBuf,
+    seed: Option<u64>,
+    /// Output directory [with --resume DIR: DIR].
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
     /// Threads stepping the environments and validating checkpoints (the results do not
     /// depend on it).
     #[arg(long, default_value_t = 2)]
     threads: usize,
-    /// Continue from a checkpoint of this recipe and seed (e.g. <out>/checkpoints/step_N.ppo).
-    #[arg(long, value_name = "CHECKPOINT")]
+    /// Continue a run exactly: its run directory (the newest complete checkpoint in
+    /// DIR/checkpoints is taken; truncated ones and those of another format are skipped
+    /// with a message) or one checkpoint file.
+    #[arg(long, value_name = "DIR|CHECKPOINT")]
     resume: Option<PathBuf>,
     /// Stop after this many environment steps in total, before the recipe's `steps` (a
     /// quick try: the run is a prefix of the recipe's, learning-rate schedule included;
@@ -51,16 +58,16 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let recipe = match Recipe::load(&args.recipe) {
-        Ok(r) => r,
+    let (recipe, seed, out) = match resolve(&args) {
+        Ok(x) => x,
         Err(e) => {
             eprintln!("train-ppo: {e}");
             return ExitCode::from(2);
         }
     };
     let opts = RunOptions {
-        seed: args.seed,
-        out: args.out.clone(),
+        seed,
+        out: out.clone(),
         threads: args.threads,
         resume: args.resume.clone(),
         stop_at: args.steps,
@@ -115,6 +122,12 @@ fn main() -> ExitCode {
             }
         )),
         TrainEvent::Checkpoint(_) => {}
+        TrainEvent::Resumed { from, refused } => {
+            for (path, why) in refused {
+                say(format!("resume: skipping {}: {why}", path.display()));
+            }
+            say(format!("resume: from {}", from.display()));
+        }
         TrainEvent::Selecting { checkpoints } => {
             say(format!(
                 "model selection: validating {checkpoints} checkpoints"
@@ -144,12 +157,52 @@ fn main() -> ExitCode {
             r.mean_return,
             100.0 * r.success_rate,
             r.mean_episode_length,
-            args.out.join("model.ppo").display()
+            out.join("model.ppo").display()
         );
     }
-    if let Err(e) = crane_bench::paper::plot_run_curve(&args.out) {
+    if let Err(e) = crane_bench::paper::plot_run_curve(&out) {
         eprintln!("train-ppo: learning-curve plot: {e}");
     }
     println!("train_steps_per_s {:.1}", summary.record.train_steps_per_s);
     ExitCode::SUCCESS
+}
+
+/// The recipe, the seed and the output directory: from the arguments, or, resuming a
+/// run directory, from its newest complete checkpoint where the arguments leave them out.
+fn resolve(args: &Args) -> Result<(crane_ppo::LoadedRecipe, u64, PathBuf), String> {
+    let stored = match &args.resume {
+        Some(p) if p.is_dir() => {
+            let (_, ckpt, _) = crane_ppo::train::last_checkpoint(p).map_err(|e| e.to_string())?;
+            Some((ckpt, p.clone()))
+        }
+        Some(p) => Some((
+            crane_ppo::Checkpoint::load(p).map_err(|e| e.to_string())?,
+            p.parent()
+                .and_then(|d| d.parent())
+                .map_or_else(|| PathBuf::from("."), PathBuf::from),
+        )),
+        None => None,
+    };
+    let recipe = match (&args.recipe, &stored) {
+        (Some(file), _) => Recipe::load(file).map_err(|e| e.to_string())?,
+        (None, Some((ckpt, _))) => ckpt
+            .meta
+            .recipe
+            .as_ref()
+            .ok_or("the checkpoint holds no recipe: give --recipe")?
+            .resolve(None)
+            .map_err(|e| e.to_string())?,
+        (None, None) => return Err("--recipe is required".into()),
+    };
+    let seed = match (args.seed, &stored) {
+        (Some(s), _) => s,
+        (None, Some((ckpt, _))) => ckpt.meta.config.seed,
+        (None, None) => 0,
+    };
+    let out = match (&args.out, &stored) {
+        (Some(o), _) => o.clone(),
+        (None, Some((_, dir))) => dir.clone(),
+        (None, None) => return Err("--out is required".into()),
+    };
+    Ok((recipe, seed, out))
 }

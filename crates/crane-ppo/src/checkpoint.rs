@@ -10,9 +10,11 @@
 //! len, weights              burnpack bytes of the actor-critic (burn's `ModuleRecord`)
 //! len, optimizer            burnpack bytes of the Adam state (len 0: none)
 //! len, averaged             burnpack bytes of the averaged network (len 0: none; version 2)
+//! len, run state            TOML: [`crate::resume::RunState`] (len 0: none; version 4)
 //! ```
 //! Version 1 files, written before weight averaging, end after the optimiser section and
-//! are read as files without averaged weights.
+//! are read as files without averaged weights; files before version 4 hold no run state
+//! and cannot resume a run.
 //! The header is text so that a person can read what a model is (`head -c 2000 m.ppo`).
 //! Files are written to a temporary file in the same directory and renamed into place.
 
@@ -26,15 +28,16 @@ use crate::config::PpoConfig;
 use crate::crane::EnvInfo;
 use crate::norm::{RewardScaler, RunningNorm};
 use crate::recipe::Recipe;
+use crate::resume::RunState;
 
 /// The first bytes of every checkpoint file.
 pub const MAGIC: &[u8; 10] = b"CRANE-PPO\n";
 
 /// The version of the checkpoint format this crate writes (it reads this one and versions
 /// 1 and 2, whose environment table also held the scene files' paths and the curriculum
-/// of those versions, and no recipe). Bump it whenever the header, the sections, the network or the observation layouts
+/// of those versions, and no recipe, and 3, without the run state). Bump it whenever the header, the sections, the network or the observation layouts
 /// change meaning.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Which observation vector a policy reads: a name and a length.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -119,6 +122,8 @@ pub struct Checkpoint {
     /// Burnpack bytes of the averaged network ([`PpoConfig::policy_average`]), if the run
     /// keeps one: the policy acts with these, training resumes from `weights`.
     pub averaged: Option<Vec<u8>>,
+    /// What an exact resume needs beyond the networks (training checkpoints only).
+    pub run_state: Option<RunState>,
 }
 
 fn bad(path: &Path, problem: impl Into<String>) -> PpoError {
@@ -153,14 +158,19 @@ impl Checkpoint {
             .map_err(|e| PpoError::Checkpoint(format!("header: {e}")))?;
         let opt: &[u8] = self.optimizer.as_deref().unwrap_or(&[]);
         let avg: &[u8] = self.averaged.as_deref().unwrap_or(&[]);
+        let run = match &self.run_state {
+            Some(r) => toml::to_string(r)
+                .map_err(|e| PpoError::Checkpoint(format!("run state: {e}")))?,
+            None => String::new(),
+        };
         let mut out = Vec::with_capacity(
             MAGIC.len() + 32 + header.len() + self.weights.len() + opt.len() + avg.len(),
         );
         out.extend_from_slice(MAGIC);
-        let sections: &[&[u8]] = if self.meta.format_version == 1 {
-            &[header.as_bytes(), &self.weights, opt]
-        } else {
-            &[header.as_bytes(), &self.weights, opt, avg]
+        let sections: &[&[u8]] = match self.meta.format_version {
+            1 => &[header.as_bytes(), &self.weights, opt],
+            2 | 3 => &[header.as_bytes(), &self.weights, opt, avg],
+            _ => &[header.as_bytes(), &self.weights, opt, avg, run.as_bytes()],
         };
         for section in sections {
             out.extend_from_slice(&(section.len() as u64).to_le_bytes());
@@ -223,6 +233,18 @@ impl Checkpoint {
         } else {
             take_section(&mut rest, "averaged weights", path)?
         };
+        let run = if version.is_some_and(|v| v >= 4) {
+            take_section(&mut rest, "run state", path)?
+        } else {
+            &[][..]
+        };
+        let run_state = if run.is_empty() {
+            None
+        } else {
+            let text =
+                std::str::from_utf8(run).map_err(|_| bad(path, "run state is not UTF-8"))?;
+            Some(toml::from_str(text).map_err(|e| bad(path, format!("run state: {e}")))?)
+        };
         if !rest.is_empty() {
             return Err(bad(
                 path,
@@ -234,6 +256,7 @@ impl Checkpoint {
             weights,
             optimizer: (!opt.is_empty()).then(|| opt.to_vec()),
             averaged: (!avg.is_empty()).then(|| avg.to_vec()),
+            run_state,
         })
     }
 

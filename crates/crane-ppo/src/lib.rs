@@ -45,6 +45,7 @@ pub mod model;
 pub mod norm;
 pub mod policy;
 pub mod recipe;
+pub mod resume;
 pub mod select;
 pub mod train;
 pub mod trainer;

@@ -86,6 +86,7 @@ impl Policy {
             weights: self.net.clone().to_bytes()?,
             optimizer: None,
             averaged: None,
+            run_state: None,
         })
     }
 

@@ -2,8 +2,9 @@
 //! model selection on validation targets and the run's record.
 //!
 //! [`train`] writes into the output directory: `model.ppo` (the chosen policy),
-//! `checkpoints/step_<N>.ppo` (every `checkpoint_every` steps, with the optimiser state,
-//! for resuming), `learning_curve.csv` (steps, mean_return, success_rate,
+//! `checkpoints/step_<N>.ppo` (every `checkpoint_every` steps, with the optimiser state
+//! and the run state, so that a run killed at any moment resumes from its newest
+//! checkpoint to the same result: [`crate::resume`]), `learning_curve.csv` (steps, mean_return, success_rate,
 //! mean_episode_length over the last 100 training episodes; rewritten atomically after
 //! every iteration) and `run.toml` (a [`RunRecord`]: the resolved recipe, the seed, the
 //! configuration, the stages, the selection, wall time and speed). It reports progress
@@ -18,11 +19,12 @@ use crane_core::Scenario;
 use serde::{Deserialize, Serialize};
 
 use crate::PpoError;
-use crate::checkpoint::{Checkpoint, Progress, Provenance, write_atomic};
+use crate::checkpoint::{Checkpoint, FORMAT_VERSION, Progress, Provenance, write_atomic};
 use crate::config::PpoConfig;
 use crate::crane::{CraneEnv, EnvInfo};
 use crate::curve::{CurveRow, LearningCurve};
 use crate::recipe::{Curriculum, LoadedRecipe, Recipe};
+use crate::resume::RunState;
 use crate::select::{VALIDATION_SEED, checkpoints_in, select};
 use crate::trainer::{IterationStats, Trainer};
 
@@ -37,7 +39,9 @@ pub struct RunOptions {
     /// Threads stepping the environments and validating checkpoints (does not change the
     /// results).
     pub threads: usize,
-    /// Continue from this checkpoint of the same recipe and seed.
+    /// Continue the run exactly from a checkpoint of the same recipe and seed: a
+    /// checkpoint file, or a run directory, whose newest complete checkpoint is taken
+    /// ([`last_checkpoint`]).
     pub resume: Option<PathBuf>,
     /// Stop after this many steps in total, before the recipe's `steps` (a quick try): the
     /// run is a prefix of the recipe's, with the same learning-rate schedule.
@@ -62,6 +66,13 @@ pub enum TrainEvent<'a> {
     Stage(&'a StageRecord),
     /// A checkpoint was written.
     Checkpoint(&'a Path),
+    /// The run resumes from this checkpoint; the newer ones listed were refused (why).
+    Resumed {
+        /// The checkpoint.
+        from: &'a Path,
+        /// Newer checkpoints that could not be used, newest first.
+        refused: &'a [(PathBuf, String)],
+    },
     /// Model selection starts on this many checkpoints.
     Selecting {
         /// Checkpoints to validate.
@@ -152,11 +163,15 @@ pub struct RunRecord {
     pub rollout_s: f64,
     /// Time in the PPO updates (s).
     pub update_s: f64,
+    /// Time writing checkpoints, the run state included (s).
+    pub checkpoint_s: f64,
+    /// Checkpoints written in this invocation.
+    pub checkpoints: u32,
     /// The resolved PPO configuration.
     pub config: PpoConfig,
     /// The training environment.
     pub env: EnvInfo,
-    /// The curriculum stages this invocation entered.
+    /// The curriculum stages entered so far (by a resumed run too).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub stages: Vec<StageRecord>,
     /// The model selection (none: the final policy is the model).
@@ -186,17 +201,90 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> PpoError + use<> {
 /// first scene.
 fn apply_stage(trainer: &mut Trainer<CraneEnv>, c: &Curriculum, k: usize, first: &Scenario) -> f64 {
     let st = c.stage(k);
-    let tol = c.tol(k, first);
     trainer.set_log_std_cap(st.log_std_cap.as_deref());
-    trainer.envs_mut().for_each(|e| {
-        e.set_scene_weights(st.scene_weights.as_deref());
-        e.set_target_draws(st.target_draws);
-        e.set_reach_tol(tol);
-        e.set_stage_reward(&st.reward)
-            .expect("the stage's reward terms were checked by Curriculum::validate");
-        e.set_obstacle_scale(st.obstacle_scale);
-    });
-    tol
+    trainer.envs_mut().for_each(|e| stage_env(e, c, k, first));
+    c.tol(k, first)
+}
+
+/// Puts one environment in stage `k` of `c` (for its next episodes).
+fn stage_env(e: &mut CraneEnv, c: &Curriculum, k: usize, first: &Scenario) {
+    let st = c.stage(k);
+    e.set_scene_weights(st.scene_weights.as_deref());
+    e.set_target_draws(st.target_draws);
+    e.set_reach_tol(c.tol(k, first));
+    e.set_stage_reward(&st.reward)
+        .expect("the stage's reward terms were checked by Curriculum::validate");
+    e.set_obstacle_scale(st.obstacle_scale);
+}
+
+/// The step count in a checkpoint file's name (`step_<N>.ppo`).
+fn checkpoint_step(path: &Path) -> Option<u64> {
+    path.file_name()?
+        .to_str()?
+        .strip_prefix("step_")?
+        .strip_suffix(".ppo")?
+        .parse()
+        .ok()
+}
+
+/// The newest checkpoint of the run directory `run_dir` (in its `checkpoints/`) that
+/// loads, is of this version's format and holds a run state, and every newer one refused
+/// on the way, newest first, with why.
+pub fn last_checkpoint(
+    run_dir: &Path,
+) -> Result<(PathBuf, Checkpoint, Vec<(PathBuf, String)>), PpoError> {
+    let dir = run_dir.join("checkpoints");
+    let mut files: Vec<(u64, PathBuf)> = std::fs::read_dir(&dir)
+        .map_err(io(&dir))?
+        .flatten()
+        .map(|e| e.path())
+        .filter_map(|p| checkpoint_step(&p).map(|k| (k, p)))
+        .collect();
+    files.sort();
+    let mut refused = Vec::new();
+    for (_, path) in files.into_iter().rev() {
+        match Checkpoint::load(&path) {
+            Ok(c) if c.meta.format_version != FORMAT_VERSION => refused.push((
+                path,
+                format!(
+                    "format version {}, this version writes {FORMAT_VERSION}",
+                    c.meta.format_version
+                ),
+            )),
+            Ok(c) if c.run_state.is_none() => {
+                refused.push((path, "holds no run state".to_string()));
+            }
+            Ok(c) => return Ok((path, c, refused)),
+            Err(e) => refused.push((path, e.to_string())),
+        }
+    }
+    Err(PpoError::Config {
+        field: "resume".into(),
+        problem: format!(
+            "no complete checkpoint of this version in {}{}",
+            dir.display(),
+            refused
+                .iter()
+                .map(|(p, why)| format!("; {}: {why}", p.display()))
+                .collect::<String>()
+        ),
+    })
+}
+
+/// The trainer's checkpoint with the curriculum's state in its run state.
+fn run_checkpoint(
+    trainer: &Trainer<CraneEnv>,
+    window: &VecDeque<bool>,
+    stage_start: u64,
+    stages: &[StageRecord],
+) -> Result<Checkpoint, PpoError> {
+    let mut c = trainer.checkpoint()?;
+    if let Some(st) = c.run_state.as_mut() {
+        st.stage_window = window.iter().copied().collect();
+        st.stage_start = stage_start;
+        st.stages = stages.to_vec();
+    }
+    Ok(c)
 }
 
 /// Trains `recipe` as `opts` say, reporting through `on`.
@@ -235,9 +323,19 @@ pub fn train(
     let layout = r.layout.info(&first);
     let env_info = EnvInfo::of_mix(mix, r.layout);
     let curve_path = opts.out.join("learning_curve.csv");
+    let mut restored: Option<RunState> = None;
     let (mut trainer, mut curve) = match &opts.resume {
-        Some(path) => {
-            let ckpt = Checkpoint::load(path)?;
+        Some(given) => {
+            let (path, ckpt, refused) = if given.is_dir() {
+                last_checkpoint(given)?
+            } else {
+                (given.clone(), Checkpoint::load(given)?, Vec::new())
+            };
+            on(TrainEvent::Resumed {
+                from: &path,
+                refused: &refused,
+            });
+            let path = &path;
             ckpt.expect_layout(&layout, path)?;
             let refuse = |problem: String| {
                 Err(PpoError::Config {
@@ -270,9 +368,19 @@ pub fn train(
             }
             let mut ckpt = ckpt;
             ckpt.meta.config.threads = opts.threads;
+            restored.clone_from(&ckpt.run_state);
             let envs = CraneEnv::many_mix(mix, r.layout, ckpt.meta.config.n_envs)?;
             let done = ckpt.meta.progress.steps_done;
-            let trainer = Trainer::resume(ckpt, envs)?;
+            let mut prepare = |e: &mut CraneEnv, k: u32| {
+                if let Some(c) = &r.curriculum {
+                    stage_env(e, c, k as usize, &first);
+                }
+            };
+            let trainer = Trainer::resume(ckpt, envs, &mut prepare)
+                .map_err(|e| PpoError::Config {
+                    field: "resume".into(),
+                    problem: format!("{}: {e}", path.display()),
+                })?;
             let mut curve = if curve_path.exists() {
                 let text = std::fs::read_to_string(&curve_path).map_err(io(&curve_path))?;
                 LearningCurve::from_csv(&text, &curve_path)?
@@ -301,13 +409,15 @@ pub fn train(
     let start_steps = trainer.steps_done();
     let t0 = Instant::now();
     let mut next_ckpt = (start_steps / every + 1) * every;
-    let (mut rollout_s, mut update_s) = (0.0, 0.0);
+    let (mut rollout_s, mut update_s, mut checkpoint_s) = (0.0, 0.0, 0.0);
+    let mut checkpoints = 0u32;
     let mut stage = trainer.stage() as usize;
-    // Successes of the current stage's latest episodes (a window of `min_episodes`).
-    let mut window: VecDeque<bool> = VecDeque::new();
-    let mut stages = Vec::new();
-    // The step at which the current stage began (a resumed run counts from its start).
-    let mut stage_start = start_steps;
+    // Successes of the current stage's latest episodes (a window of `min_episodes`), the
+    // stages begun and the step the current one began at: a resumed run's as saved.
+    let (mut window, mut stages, mut stage_start) = match restored {
+        Some(st) => (VecDeque::from(st.stage_window), st.stages, st.stage_start),
+        None => (VecDeque::new(), Vec::new(), start_steps),
+    };
     if let Some(c) = &r.curriculum {
         apply_stage(&mut trainer, c, stage, &first);
     }
@@ -365,7 +475,10 @@ pub fn train(
         });
         if it.steps_done >= next_ckpt {
             let path = ckpt_dir.join(format!("step_{}.ppo", it.steps_done));
-            trainer.checkpoint()?.save(&path)?;
+            let tc = Instant::now();
+            run_checkpoint(&trainer, &window, stage_start, &stages)?.save(&path)?;
+            checkpoint_s += tc.elapsed().as_secs_f64();
+            checkpoints += 1;
             on(TrainEvent::Checkpoint(&path));
             next_ckpt += every;
         }
@@ -374,7 +487,7 @@ pub fn train(
     let steps = trainer.steps_done() - start_steps;
     let steps_per_s = steps as f64 / wall_s.max(1e-9);
     let last_path = ckpt_dir.join(format!("step_{}.ppo", trainer.steps_done()));
-    trainer.checkpoint()?.save(&last_path)?;
+    run_checkpoint(&trainer, &window, stage_start, &stages)?.save(&last_path)?;
     let selection = if r.validation_episodes > 0 {
         let t_sel = Instant::now();
         let paths = checkpoints_in(&ckpt_dir, trainer.steps_done())?;
@@ -428,6 +541,8 @@ pub fn train(
         train_steps_per_s: steps_per_s,
         rollout_s,
         update_s,
+        checkpoint_s,
+        checkpoints,
         config: trainer.config().clone(),
         env: env_info,
         stages,

@@ -29,6 +29,10 @@ use crate::loss::{GaeInput, clip_grad_norm, gae, ppo_loss};
 use crate::model::{ActorCritic, FastNet, normal, values};
 use crate::norm::{RewardScaler, RunningNorm};
 use crate::policy::Policy;
+use crate::resume::{
+    RngState, RunState, SlotState, WindowEpisode, hex_f32, hex_f64, hex_u64, unhex_f32,
+    unhex_f64, unhex_u64,
+};
 
 /// How many finished episodes the running statistics cover (SB3's `ep_rew_mean` window).
 pub const STATS_WINDOW: usize = 100;
@@ -81,12 +85,20 @@ pub struct IterationStats {
     pub update_s: f64,
 }
 
-/// One environment with its own seed stream and episode counters.
+/// One environment with its own seed stream and episode counters, and how its episode
+/// in flight began (for an exact resume: [`crate::resume`]).
 struct Slot<E> {
     env: E,
     seeds: ChaCha8Rng,
     ep_return: f64,
     ep_len: u32,
+    /// The seed the episode in flight was reset with.
+    reset_seed: u64,
+    /// The curriculum stage in force at that reset (none for the episodes reset when the
+    /// trainer was built, before a curriculum is applied).
+    reset_stage: Option<u32>,
+    /// The actions applied since the reset, as the environment received them.
+    actions: Vec<f32>,
 }
 
 /// What stepping one environment produced.
@@ -95,6 +107,17 @@ struct SlotOut {
     step: EnvStep,
     /// The finished episode, when the step ended one (the env is then reset).
     finished: Option<EpisodeStats>,
+}
+
+/// The environments with their generators, the noise and shuffling generators, the
+/// current observations and the statistics window: what a new run draws and a resumed run
+/// restores.
+struct Streams<E> {
+    slots: Vec<Slot<E>>,
+    noise: Vec<ChaCha8Rng>,
+    shuffle: ChaCha8Rng,
+    obs_raw: Vec<f32>,
+    recent: VecDeque<EpisodeStats>,
 }
 
 /// The rollout storage, allocated once: time-major, index `t * n_envs + e`.
@@ -130,6 +153,7 @@ impl Buffer {
 
 /// Runs one chunk of environments for one step: actions in, observations out; ended
 /// episodes are reset (the final observation goes to `final_obs`).
+#[allow(clippy::too_many_arguments)]
 fn step_chunk<E: PpoEnv>(
     slots: &mut [Slot<E>],
     actions: &[f32],
@@ -138,11 +162,13 @@ fn step_chunk<E: PpoEnv>(
     out: &mut [SlotOut],
     obs_dim: usize,
     act_dim: usize,
+    stage: u32,
 ) {
     for (i, slot) in slots.iter_mut().enumerate() {
         let a = &actions[i * act_dim..(i + 1) * act_dim];
         let o = &mut obs[i * obs_dim..(i + 1) * obs_dim];
         let step = slot.env.step(a, o);
+        slot.actions.extend_from_slice(a);
         slot.ep_return += f64::from(step.reward);
         slot.ep_len += 1;
         let mut finished = None;
@@ -157,6 +183,9 @@ fn step_chunk<E: PpoEnv>(
             slot.ep_len = 0;
             let seed = slot.seeds.random::<u64>();
             slot.env.reset(seed, o);
+            slot.reset_seed = seed;
+            slot.reset_stage = Some(stage);
+            slot.actions.clear();
         }
         out[i] = SlotOut { step, finished };
     }
@@ -235,21 +264,37 @@ impl<E: PpoEnv> Trainer<E> {
             .norm_reward
             .then(|| RewardScaler::new(cfg.n_envs, cfg.gamma, cfg.clip_obs));
         let progress = Progress::default();
+        let streams = Self::fresh(&cfg, envs, obs_dim);
         Ok(Self::assemble(
-            cfg, layout, provenance, envs, device, model, None, optim, obs_norm, rew, progress,
+            cfg, layout, provenance, streams, device, model, None, optim, obs_norm, rew, progress,
         ))
     }
 
-    /// Continues the run saved in `ckpt` (weights, optimiser state, normalisers, progress)
-    /// over fresh `envs`. The episodes in flight when it was saved are not restored: the
-    /// environments start new episodes drawn from streams derived from the step count.
-    pub fn resume(ckpt: Checkpoint, envs: Vec<E>) -> Result<Trainer<E>, PpoError> {
+    /// Continues the run saved in `ckpt` exactly where it stopped: the networks, the
+    /// optimiser state, the normalisers, the progress, every generator's position and the
+    /// statistics window are restored, and each of `envs` is brought back to its episode
+    /// in flight by `prepare(env, stage)` (which must put the environment in the
+    /// curriculum stage the episode was reset under; not called for an episode reset when
+    /// the run was built, before any stage), a reset with the episode's seed and a replay
+    /// of its actions; the observation reached must equal the saved one bit for
+    /// bit. The caller then applies the current stage for the episodes to come.
+    pub fn resume(
+        ckpt: Checkpoint,
+        envs: Vec<E>,
+        prepare: &mut dyn FnMut(&mut E, u32),
+    ) -> Result<Trainer<E>, PpoError> {
         let Checkpoint {
             meta,
             weights,
             optimizer,
             averaged,
+            run_state,
         } = ckpt;
+        let Some(state) = run_state else {
+            return Err(PpoError::Checkpoint(
+                "the checkpoint holds no run state (it was written by an older version) and cannot resume a run".into(),
+            ));
+        };
         let cfg = meta.config.clone();
         cfg.validate()?;
         let provenance = meta.provenance();
@@ -259,6 +304,13 @@ impl<E: PpoEnv> Trainer<E> {
                 "checkpoint is for {} observations and {} actions, the environments have {obs_dim} and {act_dim}",
                 meta.obs_norm.dim(),
                 meta.act_dim
+            )));
+        }
+        if state.slots.len() != cfg.n_envs {
+            return Err(PpoError::Checkpoint(format!(
+                "the run state has {} environments, the run {}",
+                state.slots.len(),
+                cfg.n_envs
             )));
         }
         let device = Device::flex().autodiff();
@@ -286,14 +338,77 @@ impl<E: PpoEnv> Trainer<E> {
         }
         let rew = match (cfg.norm_reward, meta.reward_scaler) {
             (true, Some(r)) if r.returns.len() == cfg.n_envs => Some(r),
-            (true, _) => Some(RewardScaler::new(cfg.n_envs, cfg.gamma, cfg.clip_obs)),
+            (true, _) => {
+                return Err(PpoError::Checkpoint(
+                    "the run scales its rewards but the checkpoint holds no reward scaler for its environments".into(),
+                ));
+            }
             (false, _) => None,
+        };
+        // Each episode in flight: reset as it was, its actions replayed.
+        let mut slots = Vec::with_capacity(envs.len());
+        let mut noise = Vec::with_capacity(envs.len());
+        let mut obs_raw = vec![0.0f32; cfg.n_envs * obs_dim];
+        for (e, (mut env, st)) in envs.into_iter().zip(&state.slots).enumerate() {
+            let o = &mut obs_raw[e * obs_dim..(e + 1) * obs_dim];
+            let reset_seed = unhex_u64(&st.reset_seed)?;
+            if let Some(stage) = st.reset_stage {
+                prepare(&mut env, stage);
+            }
+            env.reset(reset_seed, o);
+            let actions = unhex_f32(&st.actions)?;
+            if !actions.len().is_multiple_of(act_dim) {
+                return Err(PpoError::Checkpoint(format!(
+                    "environment {e}: the replayed actions are not whole steps"
+                )));
+            }
+            for (k, a) in actions.chunks_exact(act_dim).enumerate() {
+                if env.step(a, o).ended() {
+                    return Err(PpoError::Checkpoint(format!(
+                        "environment {e}: the replayed episode ended at step {}, before the checkpoint",
+                        k + 1
+                    )));
+                }
+            }
+            let saved = unhex_f32(&st.obs)?;
+            let same = saved.len() == o.len()
+                && saved.iter().zip(o.iter()).all(|(x, y)| x.to_bits() == y.to_bits());
+            if !same {
+                return Err(PpoError::Checkpoint(format!(
+                    "environment {e}: the replayed episode does not arrive at the saved observation (a checkpoint of another build of the simulation?)"
+                )));
+            }
+            noise.push(st.noise.rng()?);
+            slots.push(Slot {
+                env,
+                seeds: st.seeds.rng()?,
+                ep_return: unhex_f64(&st.ep_return)?,
+                ep_len: st.ep_len,
+                reset_seed,
+                reset_stage: st.reset_stage,
+                actions,
+            });
+        }
+        let mut recent = VecDeque::with_capacity(STATS_WINDOW);
+        for w in &state.recent {
+            recent.push_back(EpisodeStats {
+                ret: unhex_f64(&w.ret)?,
+                len: w.len,
+                success: w.success,
+            });
+        }
+        let streams = Streams {
+            slots,
+            noise,
+            shuffle: state.shuffle.rng()?,
+            obs_raw,
+            recent,
         };
         Ok(Self::assemble(
             cfg,
             meta.layout,
             provenance,
-            envs,
+            streams,
             device,
             model,
             averaged,
@@ -304,12 +419,46 @@ impl<E: PpoEnv> Trainer<E> {
         ))
     }
 
+    /// The generators, environments and statistics of a new run: each environment reset
+    /// with the first seed of its stream.
+    fn fresh(cfg: &PpoConfig, envs: Vec<E>, obs_dim: usize) -> Streams<E> {
+        let n = cfg.n_envs;
+        let mut obs_raw = vec![0.0; n * obs_dim];
+        let slots: Vec<Slot<E>> = envs
+            .into_iter()
+            .enumerate()
+            .map(|(e, mut env)| {
+                let mut seeds = stream_rng(cfg.seed, 0, STREAM_EPISODES + e as u64);
+                let reset_seed = seeds.random::<u64>();
+                env.reset(reset_seed, &mut obs_raw[e * obs_dim..(e + 1) * obs_dim]);
+                Slot {
+                    env,
+                    seeds,
+                    ep_return: 0.0,
+                    ep_len: 0,
+                    reset_seed,
+                    reset_stage: None,
+                    actions: Vec::new(),
+                }
+            })
+            .collect();
+        Streams {
+            slots,
+            noise: (0..n)
+                .map(|e| stream_rng(cfg.seed, 0, STREAM_NOISE + e as u64))
+                .collect(),
+            shuffle: stream_rng(cfg.seed, 0, STREAM_SHUFFLE),
+            obs_raw,
+            recent: VecDeque::with_capacity(STATS_WINDOW),
+        }
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn assemble(
         cfg: PpoConfig,
         layout: LayoutInfo,
         provenance: Provenance,
-        envs: Vec<E>,
+        streams: Streams<E>,
         device: Device,
         model: ActorCritic,
         averaged: Option<ActorCritic>,
@@ -321,28 +470,13 @@ impl<E: PpoEnv> Trainer<E> {
         let n = cfg.n_envs;
         let obs_dim = layout.len;
         let act_dim = model.act_dim();
-        // On a resume the streams continue from where the step count says, not from 0.
-        let epoch = progress.iterations;
-        let mut slots: Vec<Slot<E>> = envs
-            .into_iter()
-            .enumerate()
-            .map(|(e, env)| Slot {
-                env,
-                seeds: stream_rng(cfg.seed, epoch, STREAM_EPISODES + e as u64),
-                ep_return: 0.0,
-                ep_len: 0,
-            })
-            .collect();
-        let noise = (0..n)
-            .map(|e| stream_rng(cfg.seed, epoch, STREAM_NOISE + e as u64))
-            .collect();
-        let shuffle = stream_rng(cfg.seed, epoch, STREAM_SHUFFLE);
-        let mut obs_raw = vec![0.0; n * obs_dim];
-        for (e, slot) in slots.iter_mut().enumerate() {
-            let seed = slot.seeds.random::<u64>();
-            slot.env
-                .reset(seed, &mut obs_raw[e * obs_dim..(e + 1) * obs_dim]);
-        }
+        let Streams {
+            slots,
+            noise,
+            shuffle,
+            obs_raw,
+            recent,
+        } = streams;
         let mut obs_norm = obs_norm;
         if progress.steps_done == 0 {
             obs_norm.update(&obs_raw);
@@ -369,9 +503,46 @@ impl<E: PpoEnv> Trainer<E> {
             obs_dim,
             act_dim,
             progress,
-            recent: VecDeque::with_capacity(STATS_WINDOW),
+            recent,
             log_std_cap: None,
             cfg,
+        }
+    }
+
+    /// The run state of this trainer for a checkpoint (the curriculum's part left
+    /// empty: the caller fills it).
+    pub fn run_state(&self) -> RunState {
+        let d = self.obs_dim;
+        RunState {
+            slots: self
+                .slots
+                .iter()
+                .zip(&self.noise)
+                .enumerate()
+                .map(|(e, (s, noise))| SlotState {
+                    reset_seed: hex_u64(s.reset_seed),
+                    reset_stage: s.reset_stage,
+                    actions: hex_f32(&s.actions),
+                    obs: hex_f32(&self.obs_raw[e * d..(e + 1) * d]),
+                    ep_return: hex_f64(s.ep_return),
+                    ep_len: s.ep_len,
+                    seeds: RngState::of(&s.seeds),
+                    noise: RngState::of(noise),
+                })
+                .collect(),
+            shuffle: RngState::of(&self.shuffle),
+            recent: self
+                .recent
+                .iter()
+                .map(|e| WindowEpisode {
+                    ret: hex_f64(e.ret),
+                    len: e.len,
+                    success: e.success,
+                })
+                .collect(),
+            stage_window: Vec::new(),
+            stage_start: 0,
+            stages: Vec::new(),
         }
     }
 
@@ -594,6 +765,7 @@ impl<E: PpoEnv> Trainer<E> {
 
     fn step_all(&mut self, actions: &[f32], chunk: usize) {
         let (d, a) = (self.obs_dim, self.act_dim);
+        let stage = self.progress.stage;
         if chunk >= self.slots.len() {
             step_chunk(
                 &mut self.slots,
@@ -603,6 +775,7 @@ impl<E: PpoEnv> Trainer<E> {
                 &mut self.outs,
                 d,
                 a,
+                stage,
             );
             return;
         }
@@ -619,11 +792,11 @@ impl<E: PpoEnv> Trainer<E> {
                 if first.is_none() {
                     first = Some((slots, act, obs, fin, out));
                 } else {
-                    s.spawn(move || step_chunk(slots, act, obs, fin, out, d, a));
+                    s.spawn(move || step_chunk(slots, act, obs, fin, out, d, a, stage));
                 }
             }
             if let Some((slots, act, obs, fin, out)) = first {
-                step_chunk(slots, act, obs, fin, out, d, a);
+                step_chunk(slots, act, obs, fin, out, d, a, stage);
             }
         });
     }
@@ -826,6 +999,7 @@ impl<E: PpoEnv> Trainer<E> {
                 .clone()
                 .map(ActorCritic::to_bytes)
                 .transpose()?,
+            run_state: Some(self.run_state()),
         })
     }
 }

@@ -203,7 +203,7 @@ fn save_and_load_give_bit_identical_actions() {
     assert!(a.iter().zip(&c).all(|(x, y)| x.to_bits() == y.to_bits()));
     // Resuming continues from the saved state.
     let ckpt = Checkpoint::load(&path).unwrap();
-    let mut r = Trainer::resume(ckpt, vec![PointMass::default(); 8]).unwrap();
+    let mut r = Trainer::resume(ckpt, vec![PointMass::default(); 8], &mut |_, _| {}).unwrap();
     assert_eq!(r.steps_done(), 3 * 1024);
     let mut rp = r.policy();
     let d = rp.act(&obs).unwrap();
@@ -263,7 +263,7 @@ fn the_policy_acts_with_the_moving_average_of_the_weights() {
         .act(&obs)
         .unwrap();
     assert_eq!(bits(&a), bits(&b));
-    let mut r = Trainer::resume(ckpt.clone(), vec![PointMass::default(); 8]).unwrap();
+    let mut r = Trainer::resume(ckpt.clone(), vec![PointMass::default(); 8], &mut |_, _| {}).unwrap();
     let before = r.averaged().unwrap().parameters();
     assert_eq!(bits(&before), bits(&t.averaged().unwrap().parameters()));
     assert_eq!(bits(&r.model().parameters()), bits(&t.model().parameters()));
@@ -274,7 +274,7 @@ fn the_policy_acts_with_the_moving_average_of_the_weights() {
     // A run that averages cannot resume from a checkpoint without the average.
     let mut lost = ckpt;
     lost.averaged = None;
-    let e = Trainer::resume(lost, vec![PointMass::default(); 8])
+    let e = Trainer::resume(lost, vec![PointMass::default(); 8], &mut |_, _| {})
         .err()
         .unwrap()
         .to_string();
@@ -290,6 +290,8 @@ fn a_version_1_checkpoint_is_read_as_one_without_averaged_weights() {
     let (v1, v2) = (dir.join("v1.ppo"), dir.join("v2.ppo"));
     let mut ckpt = t.checkpoint().unwrap();
     assert!(ckpt.averaged.is_none());
+    ckpt.run_state = None;
+    ckpt.meta.format_version = 3;
     ckpt.save(&v2).unwrap();
     ckpt.meta.format_version = 1;
     ckpt.save(&v1).unwrap();
@@ -305,8 +307,58 @@ fn a_version_1_checkpoint_is_read_as_one_without_averaged_weights() {
     let a = Policy::load(&v1, None).unwrap().act(&obs).unwrap();
     let b = t.policy().act(&obs).unwrap();
     assert_eq!(a, b);
-    let r = Trainer::resume(back, vec![PointMass::default(); 8]).unwrap();
-    assert!(r.averaged().is_none());
+    // Without a run state (files before version 4) a run cannot be resumed exactly.
+    let e = Trainer::resume(back, vec![PointMass::default(); 8], &mut |_, _| {})
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("no run state"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A run checkpointed after 3 iterations and resumed from the file goes on exactly as
+/// the uninterrupted run: the same statistics and the same weights, bit for bit, at every
+/// later iteration (the episodes in flight replayed, every generator where it was).
+#[test]
+fn a_resumed_run_goes_on_exactly_as_the_uninterrupted_one() {
+    let cfg = PpoConfig {
+        n_steps: 256,
+        ..toy_config(9, 2)
+    };
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+    let mut a = toy_trainer(cfg.clone());
+    for _ in 0..3 {
+        a.iterate(8 * 256).unwrap();
+    }
+    let dir = tmp("exact");
+    let path = dir.join("m.ppo");
+    a.checkpoint().unwrap().save(&path).unwrap();
+    let mut b = Trainer::resume(
+        Checkpoint::load(&path).unwrap(),
+        vec![PointMass::default(); 8],
+        &mut |_, _| {},
+    )
+    .unwrap();
+    for _ in 0..5 {
+        let (x, y) = (a.iterate(8 * 256).unwrap(), b.iterate(8 * 256).unwrap());
+        assert_eq!(x.steps_done, y.steps_done);
+        assert_eq!(x.episodes, y.episodes);
+        assert_eq!(x.mean_return.to_bits(), y.mean_return.to_bits());
+        assert_eq!(bits(&a.model().parameters()), bits(&b.model().parameters()));
+    }
+    assert_eq!(
+        a.checkpoint().unwrap().to_bytes().unwrap(),
+        b.checkpoint().unwrap().to_bytes().unwrap()
+    );
+    // A saved observation that the replay does not reach is refused.
+    let mut ckpt = Checkpoint::load(&path).unwrap();
+    let st = ckpt.run_state.as_mut().unwrap();
+    st.slots[0].obs = crane_ppo::resume::hex_f32(&[9.0, 9.0, 9.0, 9.0]);
+    let e = Trainer::resume(ckpt, vec![PointMass::default(); 8], &mut |_, _| {})
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("does not arrive at the saved observation"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
