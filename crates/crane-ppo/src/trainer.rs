@@ -975,11 +975,11 @@ impl<E: PpoEnv> Trainer<E> {
     /// Everything needed to act with the policy and to resume training.
     pub fn checkpoint(&self) -> Result<Checkpoint, PpoError> {
         let weights = self.model.valid().to_bytes()?;
-        let optimizer = self
-            .optim
-            .into_bytes()
-            .map_err(|e| PpoError::Checkpoint(format!("optimizer state: {e}")))?
-            .to_vec();
+        let optimizer = canonical_record(
+            self.optim
+                .into_bytes()
+                .map_err(|e| PpoError::Checkpoint(format!("optimizer state: {e}")))?,
+        )?;
         Ok(Checkpoint {
             meta: CheckpointMeta {
                 format_version: FORMAT_VERSION,
@@ -1002,6 +1002,35 @@ impl<E: PpoEnv> Trainer<E> {
             run_state: Some(self.run_state()),
         })
     }
+}
+
+/// A burnpack buffer with its tensors in name order (burn writes the optimiser's in
+/// hash-map order, so two identical runs would write different bytes).
+fn canonical_record(bytes: Bytes) -> Result<Vec<u8>, PpoError> {
+    let err = |e: burn_pack::Error| PpoError::Checkpoint(format!("optimizer state: {e}"));
+    let reader = burn_pack::Reader::from_bytes(bytes).map_err(err)?;
+    let scalars = reader.scalars().clone();
+    let metadata = reader.metadata().clone();
+    let mut parts = reader
+        .into_tensors()
+        .map_err(err)?
+        .into_iter()
+        .map(burn_pack::Tensor::into_parts)
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(err)?;
+    parts.sort_by(|a, b| a.0.cmp(&b.0));
+    let tensors = parts
+        .into_iter()
+        .map(|(name, dtype, shape, id, data)| burn_pack::Tensor::new(name, dtype, shape, id, data))
+        .collect();
+    let mut writer = burn_pack::Writer::new(tensors);
+    for (k, v) in &scalars {
+        writer = writer.with_scalar(k, *v);
+    }
+    for (k, v) in &metadata {
+        writer = writer.with_metadata(k, v);
+    }
+    Ok(writer.into_bytes().map_err(err)?.to_vec())
 }
 
 fn check_envs<E: PpoEnv>(

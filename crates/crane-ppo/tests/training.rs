@@ -346,10 +346,12 @@ fn a_resumed_run_goes_on_exactly_as_the_uninterrupted_one() {
         assert_eq!(x.mean_return.to_bits(), y.mean_return.to_bits());
         assert_eq!(bits(&a.model().parameters()), bits(&b.model().parameters()));
     }
-    assert_eq!(
-        a.checkpoint().unwrap().to_bytes().unwrap(),
-        b.checkpoint().unwrap().to_bytes().unwrap()
-    );
+    let (ca, cb) = (a.checkpoint().unwrap(), b.checkpoint().unwrap());
+    assert_eq!(ca.meta, cb.meta);
+    assert_eq!(ca.run_state, cb.run_state);
+    assert!(ca.weights == cb.weights, "weights");
+    assert!(ca.optimizer == cb.optimizer, "optimizer");
+    assert_eq!(ca.to_bytes().unwrap(), cb.to_bytes().unwrap());
     // A saved observation that the replay does not reach is refused.
     let mut ckpt = Checkpoint::load(&path).unwrap();
     let st = ckpt.run_state.as_mut().unwrap();
@@ -1118,3 +1120,4 @@ fn the_same_recipe_and_seed_write_the_same_model_bytes() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
