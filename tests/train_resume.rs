@@ -90,8 +90,14 @@ fn finish(cmd: &mut Command) -> String {
 /// model (run.toml holds wall times and the resume's own record).
 fn outputs(out: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files = vec![
-        ("learning_curve.csv".to_string(), std::fs::read(out.join("learning_curve.csv")).unwrap()),
-        ("model.ppo".to_string(), std::fs::read(out.join("model.ppo")).unwrap()),
+        (
+            "learning_curve.csv".to_string(),
+            std::fs::read(out.join("learning_curve.csv")).unwrap(),
+        ),
+        (
+            "model.ppo".to_string(),
+            std::fs::read(out.join("model.ppo")).unwrap(),
+        ),
     ];
     let mut ckpts: Vec<PathBuf> = std::fs::read_dir(out.join("checkpoints"))
         .unwrap()
@@ -129,7 +135,11 @@ fn a_killed_run_resumes_to_the_same_bytes() {
     // Killed three times (after 3, 6 and 9 of the 12 iterations) and resumed each time.
     let cut = dir.join("cut");
     let c = cut.to_string_lossy().to_string();
-    kill_at(train(&["--recipe", &r, "--seed", "5", "--out", &c]), &cut, 3);
+    kill_at(
+        train(&["--recipe", &r, "--seed", "5", "--out", &c]),
+        &cut,
+        3,
+    );
     kill_at(train(&["--resume", &c]), &cut, 6);
     kill_at(train(&["--resume", &c]), &cut, 9);
     let said = finish(&mut train(&["--resume", &c]));
@@ -139,7 +149,11 @@ fn a_killed_run_resumes_to_the_same_bytes() {
     // The newest checkpoint cut short: skipped with its name, the one before used.
     let trunc = dir.join("trunc");
     let t = trunc.to_string_lossy().to_string();
-    kill_at(train(&["--recipe", &r, "--seed", "5", "--out", &t]), &trunc, 8);
+    kill_at(
+        train(&["--recipe", &r, "--seed", "5", "--out", &t]),
+        &trunc,
+        8,
+    );
     let mut ckpts: Vec<PathBuf> = std::fs::read_dir(trunc.join("checkpoints"))
         .unwrap()
         .flatten()

@@ -172,8 +172,8 @@ fn main() -> ExitCode {
 fn resolve(args: &Args) -> Result<(crane_ppo::LoadedRecipe, u64, PathBuf), String> {
     let stored = match &args.resume {
         Some(p) if p.is_dir() => {
-            let (_, ckpt, _) = crane_ppo::train::last_checkpoint(p).map_err(|e| e.to_string())?;
-            Some((ckpt, p.clone()))
+            let found = crane_ppo::train::last_checkpoint(p).map_err(|e| e.to_string())?;
+            Some((found.checkpoint, p.clone()))
         }
         Some(p) => Some((
             crane_ppo::Checkpoint::load(p).map_err(|e| e.to_string())?,

@@ -159,8 +159,9 @@ impl Checkpoint {
         let opt: &[u8] = self.optimizer.as_deref().unwrap_or(&[]);
         let avg: &[u8] = self.averaged.as_deref().unwrap_or(&[]);
         let run = match &self.run_state {
-            Some(r) => toml::to_string(r)
-                .map_err(|e| PpoError::Checkpoint(format!("run state: {e}")))?,
+            Some(r) => {
+                toml::to_string(r).map_err(|e| PpoError::Checkpoint(format!("run state: {e}")))?
+            }
             None => String::new(),
         };
         let mut out = Vec::with_capacity(
@@ -241,8 +242,7 @@ impl Checkpoint {
         let run_state = if run.is_empty() {
             None
         } else {
-            let text =
-                std::str::from_utf8(run).map_err(|_| bad(path, "run state is not UTF-8"))?;
+            let text = std::str::from_utf8(run).map_err(|_| bad(path, "run state is not UTF-8"))?;
             Some(toml::from_str(text).map_err(|e| bad(path, format!("run state: {e}")))?)
         };
         if !rest.is_empty() {

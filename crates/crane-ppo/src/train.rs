@@ -227,12 +227,21 @@ fn checkpoint_step(path: &Path) -> Option<u64> {
         .ok()
 }
 
+/// A checkpoint found to resume from.
+#[derive(Debug)]
+pub struct Found {
+    /// Its file.
+    pub path: PathBuf,
+    /// The checkpoint.
+    pub checkpoint: Checkpoint,
+    /// Newer checkpoints refused on the way, newest first: (file, why).
+    pub refused: Vec<(PathBuf, String)>,
+}
+
 /// The newest checkpoint of the run directory `run_dir` (in its `checkpoints/`) that
 /// loads, is of this version's format and holds a run state, and every newer one refused
 /// on the way, newest first, with why.
-pub fn last_checkpoint(
-    run_dir: &Path,
-) -> Result<(PathBuf, Checkpoint, Vec<(PathBuf, String)>), PpoError> {
+pub fn last_checkpoint(run_dir: &Path) -> Result<Found, PpoError> {
     let dir = run_dir.join("checkpoints");
     let mut files: Vec<(u64, PathBuf)> = std::fs::read_dir(&dir)
         .map_err(io(&dir))?
@@ -254,7 +263,13 @@ pub fn last_checkpoint(
             Ok(c) if c.run_state.is_none() => {
                 refused.push((path, "holds no run state".to_string()));
             }
-            Ok(c) => return Ok((path, c, refused)),
+            Ok(checkpoint) => {
+                return Ok(Found {
+                    path,
+                    checkpoint,
+                    refused,
+                });
+            }
             Err(e) => refused.push((path, e.to_string())),
         }
     }
@@ -327,7 +342,8 @@ pub fn train(
     let (mut trainer, mut curve) = match &opts.resume {
         Some(given) => {
             let (path, ckpt, refused) = if given.is_dir() {
-                last_checkpoint(given)?
+                let f = last_checkpoint(given)?;
+                (f.path, f.checkpoint, f.refused)
             } else {
                 (given.clone(), Checkpoint::load(given)?, Vec::new())
             };
@@ -376,8 +392,8 @@ pub fn train(
                     stage_env(e, c, k as usize, &first);
                 }
             };
-            let trainer = Trainer::resume(ckpt, envs, &mut prepare)
-                .map_err(|e| PpoError::Config {
+            let trainer =
+                Trainer::resume(ckpt, envs, &mut prepare).map_err(|e| PpoError::Config {
                     field: "resume".into(),
                     problem: format!("{}: {e}", path.display()),
                 })?;

@@ -30,8 +30,8 @@ use crate::model::{ActorCritic, FastNet, normal, values};
 use crate::norm::{RewardScaler, RunningNorm};
 use crate::policy::Policy;
 use crate::resume::{
-    RngState, RunState, SlotState, WindowEpisode, hex_f32, hex_f64, hex_u64, unhex_f32,
-    unhex_f64, unhex_u64,
+    RngState, RunState, SlotState, WindowEpisode, hex_f32, hex_f64, hex_u64, unhex_f32, unhex_f64,
+    unhex_u64,
 };
 
 /// How many finished episodes the running statistics cover (SB3's `ep_rew_mean` window).
@@ -372,7 +372,10 @@ impl<E: PpoEnv> Trainer<E> {
             }
             let saved = unhex_f32(&st.obs)?;
             let same = saved.len() == o.len()
-                && saved.iter().zip(o.iter()).all(|(x, y)| x.to_bits() == y.to_bits());
+                && saved
+                    .iter()
+                    .zip(o.iter())
+                    .all(|(x, y)| x.to_bits() == y.to_bits());
             if !same {
                 return Err(PpoError::Checkpoint(format!(
                     "environment {e}: the replayed episode does not arrive at the saved observation (a checkpoint of another build of the simulation?)"

@@ -263,7 +263,8 @@ fn the_policy_acts_with_the_moving_average_of_the_weights() {
         .act(&obs)
         .unwrap();
     assert_eq!(bits(&a), bits(&b));
-    let mut r = Trainer::resume(ckpt.clone(), vec![PointMass::default(); 8], &mut |_, _| {}).unwrap();
+    let mut r =
+        Trainer::resume(ckpt.clone(), vec![PointMass::default(); 8], &mut |_, _| {}).unwrap();
     let before = r.averaged().unwrap().parameters();
     assert_eq!(bits(&before), bits(&t.averaged().unwrap().parameters()));
     assert_eq!(bits(&r.model().parameters()), bits(&t.model().parameters()));
@@ -360,7 +361,10 @@ fn a_resumed_run_goes_on_exactly_as_the_uninterrupted_one() {
         .err()
         .unwrap()
         .to_string();
-    assert!(e.contains("does not arrive at the saved observation"), "{e}");
+    assert!(
+        e.contains("does not arrive at the saved observation"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -1120,4 +1124,3 @@ fn the_same_recipe_and_seed_write_the_same_model_bytes() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
-
