@@ -148,22 +148,26 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
         )?;
     }
     let written = commit(files, out)?;
-    let grouped: Vec<EpisodeRecord> = records
+    Ok(BenchReport {
+        summaries,
+        pooled: Summary::all(&pooled_by_model(&records)),
+        wall_s,
+        written,
+    })
+}
+
+/// `records` with each PPO seed entry's episodes under its model's name
+/// (`ppo-model1-s3` as `ppo-model1`).
+pub(crate) fn pooled_by_model(records: &[EpisodeRecord]) -> Vec<EpisodeRecord> {
+    records
         .iter()
         .map(|r| EpisodeRecord {
             planner: crate::registry::group_of(&r.planner)
                 .unwrap_or(&r.planner)
                 .to_string(),
-            trace: Vec::new(),
             ..r.clone()
         })
-        .collect();
-    Ok(BenchReport {
-        summaries,
-        pooled: Summary::all(&grouped),
-        wall_s,
-        written,
-    })
+        .collect()
 }
 
 /// The bytes of the CSV file `file`, or the error naming it.

@@ -22,8 +22,8 @@ use std::time::Instant;
 use crane_core::{Scenario, TaskKind};
 
 use crate::bench::{
-    EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, commit, csv, preflight, run_all,
-    scenarios_meta,
+    EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, commit, csv, pooled_by_model, preflight,
+    run_all, scenarios_meta,
 };
 use crate::error::BenchError;
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
@@ -643,13 +643,7 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     let tasks: Vec<String> = EVALUATION_SETS.iter().map(|s| s.to_string()).collect();
     let rows = table_rows(&records, &summaries, &entries, &tasks);
     // The figures pool each PPO model's seeds under its name.
-    let pooled: Vec<EpisodeRecord> = records
-        .iter()
-        .map(|r| EpisodeRecord {
-            planner: group_of(&r.planner).unwrap_or(&r.planner).to_string(),
-            ..r.clone()
-        })
-        .collect();
+    let pooled = pooled_by_model(&records);
     // The success plot shows the table's mean over seeds and its bootstrap interval.
     let mut pooled_summaries = Summary::all(&pooled);
     for sum in &mut pooled_summaries {

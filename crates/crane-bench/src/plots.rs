@@ -512,26 +512,27 @@ pub struct Band {
     pub points: Vec<(f64, f64, f64, f64)>,
 }
 
-/// Curves over several runs (training seeds): each band's mean as a line and its
-/// interquartile range shaded, one colour and legend entry per band.
-pub fn band_curves<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    bands: &[Band],
+/// A chart of values against environment steps, its axes fitted to `pts` (5 % of
+/// padding in y; 0 to 1 without finite values), titled `title` at `font` points.
+fn steps_chart<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
     title: &str,
+    font: u32,
     y_desc: &str,
-) -> PlotResult {
+    pts: impl Iterator<Item = (f64, f64)>,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, PlotError> {
     let (mut x1, mut y0, mut y1) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, m, lo, hi) in bands.iter().flat_map(|b| b.points.iter()) {
+    for (x, y) in pts {
         x1 = x1.max(x);
-        y0 = y0.min(lo.min(m));
-        y1 = y1.max(hi.max(m));
+        y0 = y0.min(y);
+        y1 = y1.max(y);
     }
     if !(y0.is_finite() && y1.is_finite()) {
         (y0, y1) = (0.0, 1.0);
     }
     let pad = ((y1 - y0) * 0.05).max(1e-3);
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
+        .caption(title, ("sans-serif", font))
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -544,6 +545,22 @@ pub fn band_curves<DB: DrawingBackend>(
         .x_label_formatter(&|x| format!("{:.0}k", x / 1e3))
         .draw()
         .map_err(err)?;
+    Ok(chart)
+}
+
+/// Curves over several runs (training seeds): each band's mean as a line and its
+/// interquartile range shaded, one colour and legend entry per band.
+pub fn band_curves<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    bands: &[Band],
+    title: &str,
+    y_desc: &str,
+) -> PlotResult {
+    let pts = bands
+        .iter()
+        .flat_map(|b| b.points.iter())
+        .flat_map(|&(x, m, lo, hi)| [(x, m), (x, lo), (x, hi)]);
+    let mut chart = steps_chart(area, title, 20, y_desc, pts)?;
     for (i, b) in bands.iter().enumerate() {
         let c = colour(i);
         let outline: Vec<(f64, f64)> = b
@@ -575,31 +592,8 @@ pub fn learning_curves<DB: DrawingBackend>(
     title: &str,
     y_desc: &str,
 ) -> PlotResult {
-    let pts = curves.iter().flat_map(|(_, c)| c.iter());
-    let (mut x1, mut y0, mut y1) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y) in pts {
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if !(y0.is_finite() && y1.is_finite()) {
-        (y0, y1) = (0.0, 1.0);
-    }
-    let pad = ((y1 - y0) * 0.05).max(1e-3);
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("environment steps")
-        .y_desc(y_desc)
-        .x_label_formatter(&|x| format!("{:.0}k", x / 1e3))
-        .draw()
-        .map_err(err)?;
+    let pts = curves.iter().flat_map(|(_, c)| c.iter().copied());
+    let mut chart = steps_chart(area, title, 24, y_desc, pts)?;
     let groups = unique(
         curves
             .iter()

@@ -170,13 +170,7 @@ impl TipSpace {
     /// 1000 rejections.
     pub fn sample_uniform(&self, rng: &mut ChaCha8Rng) -> Option<DVec3> {
         (0..MAX_TRIES)
-            .map(|_| {
-                DVec3::new(
-                    rng.random_range(self.lo.x..=self.hi.x),
-                    rng.random_range(self.lo.y..=self.hi.y),
-                    rng.random_range(self.lo.z..=self.hi.z),
-                )
-            })
+            .map(|_| in_box(self.lo, self.hi, rng))
             .find(|p| self.reach.contains(*p))
     }
 
@@ -265,13 +259,7 @@ impl JointSpace {
     /// rejections.
     pub fn sample_uniform(&self, rng: &mut ChaCha8Rng) -> Option<DVec3> {
         (0..MAX_TRIES)
-            .map(|_| {
-                DVec3::new(
-                    rng.random_range(self.lo.x..=self.hi.x),
-                    rng.random_range(self.lo.y..=self.hi.y),
-                    rng.random_range(self.lo.z..=self.hi.z),
-                )
-            })
+            .map(|_| in_box(self.lo, self.hi, rng))
             .find(|x| self.tip(*x).z >= self.floor_z_m)
     }
 
@@ -317,6 +305,15 @@ impl JointSpace {
         let n = self.chords(a, b);
         out.extend((1..=n).map(|k| self.tip(a.lerp(b, k as f64 / n as f64))));
     }
+}
+
+/// A uniform draw from the box with corners `lo` and `hi`.
+fn in_box(lo: DVec3, hi: DVec3, rng: &mut ChaCha8Rng) -> DVec3 {
+    DVec3::new(
+        rng.random_range(lo.x..=hi.x),
+        rng.random_range(lo.y..=hi.y),
+        rng.random_range(lo.z..=hi.z),
+    )
 }
 
 /// Absolute joint differences (slew, luff, telescope) between `a` and `b`.
