@@ -13,10 +13,10 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use crane_bench::bench::{
-    ALL_SETS, BenchPlan, EVALUATION_SETS, preflight, resolve_scenarios, run_benchmark,
+    ALL_SETS, BenchPlan, EVALUATION_SETS, preflight, resolve_scenarios_with, run_benchmark,
 };
 use crane_bench::{Criterion, Registry, Summary};
-use crane_core::Scenario;
+use crane_core::{FieldSet, Scenario};
 
 /// Runs every planner on the same seeded targets of a scenario set and writes tidy CSV,
 /// meta.json and plots.
@@ -42,6 +42,12 @@ struct Args {
     /// registered planner that can run here].
     #[arg(long, value_delimiter = ',')]
     planners: Option<Vec<String>>,
+    /// Set a scenario field before the scenario is validated, on every scenario of the
+    /// run: `FIELD=VALUE`, FIELD its path in the scenario file (`rope.length_m`,
+    /// `obstacles.fence.size.2`, `lidar.sees`), VALUE as TOML (`2.5`, `[1, 2, 0.4]`) or
+    /// a bare word; repeatable. The default --out then names the settings.
+    #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = FieldSet::parse)]
+    sets: Vec<FieldSet>,
     /// Episodes (seeded targets) per planner and scenario [default: the scenario's
     /// `episodes`, 100 for the shipped sets].
     #[arg(long)]
@@ -83,9 +89,10 @@ fn parse_criterion(s: &str) -> Result<Criterion, String> {
 
 /// Checks the arguments and resolves them into a plan; the error is the message.
 fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
-    let scenarios = resolve_scenarios(&args.scenario).map_err(|e| e.to_string())?;
+    let scenarios =
+        resolve_scenarios_with(&args.scenario, &args.sets).map_err(|e| e.to_string())?;
     let planners = registry
-        .select(args.planners.as_deref())
+        .select_for(args.planners.as_deref(), &scenarios)
         .map_err(|e| e.to_string())?;
     preflight(&scenarios, &planners).map_err(|e| e.to_string())?;
     let episodes = match args.episodes {
@@ -101,6 +108,11 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
     } else {
         scenarios[0].name.clone()
     };
+    // A run on changed scenarios does not overwrite the shipped sets' results.
+    let name = std::iter::once(name)
+        .chain(args.sets.iter().map(ToString::to_string))
+        .collect::<Vec<_>>()
+        .join("+");
     let out = args
         .out
         .clone()

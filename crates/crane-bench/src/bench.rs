@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use crane_core::{Scenario, ScenarioError};
+use crane_core::{FieldSet, Scenario, ScenarioError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::error::BenchError;
@@ -33,13 +33,22 @@ pub const ALL_SETS: &str = "all";
 /// The scenarios `spec` stands for: the four [`EVALUATION_SETS`] for [`ALL_SETS`],
 /// else the one scenario [`Scenario::resolve`] finds (a shipped name or a path).
 pub fn resolve_scenarios(spec: &str) -> Result<Vec<Arc<Scenario>>, ScenarioError> {
+    resolve_scenarios_with(spec, &[])
+}
+
+/// [`resolve_scenarios`] with `sets` applied to every scenario's fields before it is
+/// validated (see [`crane_core::overrides`]).
+pub fn resolve_scenarios_with(
+    spec: &str,
+    sets: &[FieldSet],
+) -> Result<Vec<Arc<Scenario>>, ScenarioError> {
     if spec == ALL_SETS {
         EVALUATION_SETS
             .iter()
-            .map(|s| Scenario::resolve(s).map(Arc::new))
+            .map(|s| Scenario::resolve_with(s, sets).map(Arc::new))
             .collect()
     } else {
-        Ok(vec![Arc::new(Scenario::resolve(spec)?)])
+        Ok(vec![Arc::new(Scenario::resolve_with(spec, sets)?)])
     }
 }
 
@@ -280,13 +289,17 @@ pub(crate) fn scenarios_meta(
             };
             configs.insert(e.name.to_string(), c);
         }
-        out.push(serde_json::json!({
+        let mut doc = serde_json::json!({
             "name": s.name,
             "file": s.source.display().to_string(),
             "episodes": cfg.episodes,
             "seed": cfg.seed,
             "planner_configs": configs,
-        }));
+        });
+        if !s.overrides.is_empty() {
+            doc["overrides"] = s.overrides.iter().map(ToString::to_string).collect();
+        }
+        out.push(doc);
     }
     Ok(out)
 }

@@ -73,6 +73,22 @@ pub enum BuildError {
         /// The model's layout.
         expected: String,
     },
+    /// The policy was trained with another `[lidar] sees` than the scenario's: its
+    /// warning bit and ranges would mean something else.
+    #[error(
+        "{} was trained with a lidar that sees {trained}; scenario `{scenario}`'s lidar sees {sees} (run it with --set lidar.sees={trained})",
+        path.display()
+    )]
+    WrongLidar {
+        /// The checkpoint.
+        path: PathBuf,
+        /// What its training lidar saw.
+        trained: String,
+        /// The scenario it was asked to run.
+        scenario: String,
+        /// What the scenario's lidar sees.
+        sees: String,
+    },
     /// The policy reads another number of observation values than the scenario gives.
     #[error(
         "{} reads {reads} values of layout `{layout}`; scenario `{scenario}` gives {gives}",

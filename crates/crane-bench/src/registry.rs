@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use crane_core::{Budget, Controller, PathPlanner, Scenario, TaskKind};
+use crane_core::{Budget, Controller, LidarSees, PathPlanner, Scenario, TaskKind};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{BenchError, BuildError, Unavailable};
@@ -279,6 +279,24 @@ pub fn model_layout(model: &str) -> &'static str {
     }
 }
 
+/// What the hook lidar of `model`'s training scenes sees (`model2lidar`: everything, as
+/// the paper's ray test; the others: obstacles, as the shipped scenarios).
+pub fn model_lidar(model: &str) -> LidarSees {
+    if model == "model2lidar" {
+        LidarSees::Everything
+    } else {
+        LidarSees::Obstacles
+    }
+}
+
+/// The lidar setting a registry entry's policy needs, for PPO entries
+/// (`ppo-<model>[-pertask]-s<k>`); none for the others, which run on any.
+pub fn entry_lidar(name: &str) -> Option<LidarSees> {
+    let group = group_of(name)?;
+    let model = group.strip_prefix("ppo-")?;
+    Some(model_lidar(model.strip_suffix("-pertask").unwrap_or(model)))
+}
+
 /// The run directory of `model`'s policy for `task` scenarios under `protocol`, trained
 /// with `seed`: `<models>/<recipe>/seed<seed>/`, the recipe being
 /// `recipes/<model>_<training task>.toml` (`model1_loading`, ...).
@@ -353,6 +371,16 @@ fn ppo_at(
             protocol: protocol.name().to_string(),
             expected: expected.name().to_string(),
             scenario: s.name.clone(),
+        });
+    }
+    if let Some(e) = env
+        && e.lidar_sees != s.lidar.sees
+    {
+        return Err(BuildError::WrongLidar {
+            path,
+            trained: e.lidar_sees.name().to_string(),
+            scenario: s.name.clone(),
+            sees: s.lidar.sees.name().to_string(),
         });
     }
     let layout = c.layout().name();
@@ -532,6 +560,8 @@ impl Registry {
                 "PPO #1 (paper states), trained on the loading scenes with the desk and scanners (the paper's protocol)"))
             .chain(ppo_seeds!("model2", "", Protocol::Paper,
                 "PPO #2 (paper states), trained on the obstacle-free loading scene (the paper's protocol)"))
+            .chain(ppo_seeds!("model2lidar", "", Protocol::Paper,
+                "PPO #2 trained with the paper's lidar (rays hit everything, truck and crane included); runs where `lidar.sees = everything`"))
             .chain(ppo_seeds!("extended", "", Protocol::Paper,
                 "PPO, extended states (swing components, lidar ranges), trained on the loading scenes (the paper's protocol)"))
             .chain(ppo_seeds!("model1", "-pertask", Protocol::PerTask,
@@ -617,6 +647,26 @@ impl Registry {
         Ok(chosen)
     }
 
+    /// [`Self::select`] for a run on `scenarios`: without `names`, the PPO entries whose
+    /// policies were trained with another lidar than the scenarios' are left out (named
+    /// ones are refused when they are built, [`BuildError::WrongLidar`]).
+    pub fn select_for(
+        &self,
+        names: Option<&[String]>,
+        scenarios: &[std::sync::Arc<Scenario>],
+    ) -> Result<Vec<PlannerEntry>, BenchError> {
+        let mut chosen = self.select(names)?;
+        if names.is_none() {
+            chosen.retain(|e| {
+                entry_lidar(e.name).is_none_or(|l| scenarios.iter().all(|s| s.lidar.sees == l))
+            });
+            if chosen.is_empty() {
+                return Err(BenchError::NoPlanner);
+            }
+        }
+        Ok(chosen)
+    }
+
     /// The entries that can run here.
     pub fn available(&self) -> Vec<&PlannerEntry> {
         self.entries
@@ -658,11 +708,21 @@ mod tests {
             [
                 "ppo-model1",
                 "ppo-model2",
+                "ppo-model2lidar",
                 "ppo-extended",
                 "ppo-model1-pertask",
                 "ppo-model2-pertask"
             ]
         );
+        assert_eq!(
+            entry_lidar("ppo-model2lidar-s3"),
+            Some(LidarSees::Everything)
+        );
+        assert_eq!(
+            entry_lidar("ppo-model2-pertask-s0"),
+            Some(LidarSees::Obstacles)
+        );
+        assert_eq!(entry_lidar("rrt-mpc"), None);
         for g in groups {
             let names: Vec<&str> = reg.group(g).iter().map(|e| e.name).collect();
             let want: Vec<String> = TRAIN_SEEDS.iter().map(|k| format!("{g}-s{k}")).collect();

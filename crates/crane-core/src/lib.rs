@@ -15,6 +15,7 @@ pub mod crane;
 pub mod episode;
 pub mod error;
 pub mod geometry;
+pub mod overrides;
 pub mod planning;
 pub mod scenario;
 
@@ -24,6 +25,7 @@ pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task}
 pub use error::{CraneError, ScenarioError};
 pub use geometry::{SceneItem, SceneKind, StaticScene};
 pub use glamx::DVec3;
+pub use overrides::FieldSet;
 pub use planning::{Budget, Controller, ControllerStats, CtrlError, PathPlanner, Plan, PlanError};
 pub use scenario::{
     LidarSees, LidarSpec, Limits, PayloadSpec, RewardSpec, RopeSpec, Scenario, StartSurface,

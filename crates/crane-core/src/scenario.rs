@@ -13,6 +13,7 @@ use crate::geometry::{
     SceneItem, SceneKind, StaticScene, ground_item, load_obj_trimesh, pose_xyz_yaw, truck_items,
     z_axis_fix, z_cylinder,
 };
+use crate::overrides::FieldSet;
 
 // ---------------------------------------------------------------- file structs
 
@@ -418,6 +419,16 @@ pub enum LidarSees {
     Everything,
 }
 
+impl LidarSees {
+    /// The name scenario files use (`obstacles`, `everything`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LidarSees::Obstacles => "obstacles",
+            LidarSees::Everything => "everything",
+        }
+    }
+}
+
 impl LidarSpec {
     /// Unit ray directions in the world frame (the lidar does not turn with the hook).
     pub fn directions(&self) -> Vec<DVec3> {
@@ -475,6 +486,9 @@ pub struct Scenario {
     pub scene: StaticScene,
     /// Raw `[planners.<name>]` tables, parsed by each planner's `Config`.
     pub planners: toml::Table,
+    /// The fields changed from the file before validation ([`Scenario::load_with`]), in
+    /// the order they were applied; empty for the file as it is.
+    pub overrides: Vec<FieldSet>,
 }
 
 impl Scenario {
@@ -544,11 +558,55 @@ impl Scenario {
 
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        Self::load_with(path, &[])
+    }
+
+    /// [`Self::load`] with `sets` applied to the file's fields before validation (see
+    /// [`crate::overrides`]); the result records them in [`Scenario::overrides`].
+    pub fn load_with(path: &Path, sets: &[FieldSet]) -> Result<Scenario, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
             file: path.to_path_buf(),
             source,
         })?;
-        Self::from_toml(&text, path)
+        Self::from_toml_with(&text, path, sets)
+    }
+
+    /// [`Self::resolve`] with `sets` applied (see [`Self::load_with`]).
+    pub fn resolve_with(spec: &str, sets: &[FieldSet]) -> Result<Scenario, ScenarioError> {
+        if spec.ends_with(".toml") || spec.contains('/') {
+            Self::load_with(Path::new(spec), sets)
+        } else {
+            let file = Self::shipped_dir().join(format!("{spec}.toml"));
+            if !file.is_file() {
+                return Err(ScenarioError::Unknown {
+                    name: spec.to_string(),
+                    shipped: Self::shipped_names(),
+                });
+            }
+            Self::load_with(&file, sets)
+        }
+    }
+
+    /// [`Self::from_toml`] with `sets` applied before validation.
+    pub fn from_toml_with(
+        text: &str,
+        path: &Path,
+        sets: &[FieldSet],
+    ) -> Result<Scenario, ScenarioError> {
+        let changed = crate::overrides::apply_all(text, sets, path)?;
+        let mut s = Self::from_toml(&changed, path).map_err(|e| match e {
+            // Lines of the changed text are not the file's.
+            ScenarioError::Parse { file, message, .. } if !sets.is_empty() => {
+                ScenarioError::Parse {
+                    file,
+                    line: 0,
+                    message: format!("{message} (with {})", show_sets(sets)),
+                }
+            }
+            other => other,
+        })?;
+        s.overrides = sets.to_vec();
+        Ok(s)
     }
 
     /// Parses and validates scenario text; `path` names the file in errors and is the
@@ -567,6 +625,14 @@ impl Scenario {
         })?;
         Validator { path }.validate(file)
     }
+}
+
+/// `a=1, b=2`.
+pub fn show_sets(sets: &[FieldSet]) -> String {
+    sets.iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 struct Validator<'a> {
@@ -716,6 +782,7 @@ impl Validator<'_> {
             lidar: f.lidar,
             scene,
             planners: f.planners,
+            overrides: Vec::new(),
         };
         self.check_geometry(&scenario)?;
         Ok(scenario)

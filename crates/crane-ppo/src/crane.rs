@@ -547,6 +547,10 @@ pub struct EnvInfo {
     pub control_period_s: f64,
     /// `limits.max_tip_step_m` of the first scene.
     pub max_tip_step_m: f64,
+    /// What the hook lidar saw in training (`[lidar] sees` of the first scene; files
+    /// that do not record it were trained with `obstacles`).
+    #[serde(default)]
+    pub lidar_sees: crane_core::LidarSees,
     /// Format 1-2 files only: the scene files' paths on the training machine.
     #[serde(default, skip_serializing)]
     pub source: Option<String>,
@@ -627,6 +631,7 @@ impl EnvInfo {
             reach_tol_m: l.reach_tol_m,
             control_period_s: l.control_period_s,
             max_tip_step_m: l.max_tip_step_m,
+            lidar_sees: first.lidar.sees,
             source: None,
             sources: Vec::new(),
             curriculum: None,

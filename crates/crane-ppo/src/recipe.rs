@@ -25,6 +25,9 @@
 //! [[curriculum.stage]]
 //! reach_tol_m = 2.0
 //! [[curriculum.stage]]  # the final stage: the scenes' own reach tolerance
+//!
+//! [scenario.lidar] # scenario fields set on every training scene
+//! sees = "everything"
 //! ```
 //!
 //! Unknown fields are refused, and every error names the file and the field.
@@ -71,6 +74,11 @@ pub struct Recipe {
     /// The curriculum (default: none, every episode at the scenes' own settings).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curriculum: Option<Curriculum>,
+    /// Scenario fields set on every training scene before it is validated, as a partial
+    /// scenario file (`[scenario.lidar]` `sees = "everything"`); see
+    /// [`crane_core::overrides`].
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub scenario: toml::Table,
 }
 
 fn default_checkpoint_every() -> u64 {
@@ -495,12 +503,13 @@ impl Recipe {
                 problem: "name at least one training scene".into(),
             });
         }
+        let sets = crane_core::FieldSet::from_table(&self.scenario);
         let mut scenes = Vec::with_capacity(self.scenes.len());
         for spec in &self.scenes {
             let by_path = spec.ends_with(".toml") || spec.contains('/');
             let mut s = match base {
-                Some(b) if by_path => Scenario::load(&b.join(spec))?,
-                _ => Scenario::resolve(spec)?,
+                Some(b) if by_path => Scenario::load_with(&b.join(spec), &sets)?,
+                _ => Scenario::resolve_with(spec, &sets)?,
             };
             edit(&mut s);
             s.reward = self

@@ -1,0 +1,91 @@
+//! Scenario fields changed before validation: what sweeps and recipes set.
+
+use crane_core::{FieldSet, LidarSees, Scenario, ScenarioError};
+
+fn load(sets: &[&str]) -> Result<Scenario, ScenarioError> {
+    let sets: Vec<FieldSet> = sets
+        .iter()
+        .map(|s| FieldSet::parse(s).expect("FIELD=VALUE"))
+        .collect();
+    Scenario::resolve_with("unloading_fence", &sets)
+}
+
+fn fence_height(s: &Scenario) -> f32 {
+    let fence = s
+        .scene
+        .items
+        .iter()
+        .find(|i| i.name == "fence")
+        .expect("fence");
+    let aabb = fence.shape.compute_aabb(&fence.pose);
+    aabb.maxs.z - aabb.mins.z
+}
+
+#[test]
+fn set_fields_change_the_validated_scenario_and_are_recorded() {
+    let base = load(&[]).expect("shipped");
+    assert!(base.overrides.is_empty());
+    let s = load(&[
+        "rope.length_m=3.5",
+        "payload.mass_kg=250",
+        "target.center.1=6.0",
+        "obstacles.fence.size.2=3",
+        "lidar.sees=everything",
+    ])
+    .expect("valid changes");
+    assert_eq!(s.rope.length_m, 3.5);
+    assert_eq!(s.payload.mass_kg, 250.0);
+    assert_eq!(s.target.center.y, 6.0);
+    assert_eq!(s.target.center.x, base.target.center.x);
+    assert!((fence_height(&s) - 3.0).abs() < 1e-5);
+    assert!((fence_height(&base) - 2.0).abs() < 1e-5);
+    assert_eq!(s.lidar.sees, LidarSees::Everything);
+    assert_eq!(base.lidar.sees, LidarSees::Obstacles);
+    let shown: Vec<String> = s.overrides.iter().map(ToString::to_string).collect();
+    assert_eq!(
+        shown,
+        [
+            "rope.length_m=3.5",
+            "payload.mass_kg=250",
+            "target.center.1=6.0",
+            "obstacles.fence.size.2=3",
+            "lidar.sees=everything"
+        ]
+    );
+    // By index as well as by name.
+    let by_index = load(&["obstacles.0.size.2=3"]).expect("index");
+    assert!((fence_height(&by_index) - 3.0).abs() < 1e-5);
+}
+
+#[test]
+fn a_field_that_does_not_exist_or_a_bad_value_is_refused_naming_the_field() {
+    let msg = |sets: &[&str]| load(sets).expect_err("refused").to_string();
+    let m = msg(&["nope.x=1"]);
+    assert!(m.contains("`nope.x`") && m.contains("no `nope`"), "{m}");
+    let m = msg(&["obstacles.wall.size.2=1"]);
+    assert!(m.contains("`obstacles` has no `wall`"), "{m}");
+    let m = msg(&["target.center.7=1"]);
+    assert!(m.contains("`target.center` has no `7`"), "{m}");
+    let m = msg(&["rope.length_m.x=1"]);
+    assert!(m.contains("`rope.length_m` has no `x`"), "{m}");
+    // A key the format does not know, in a table that exists.
+    let m = msg(&["rope.lenght_m=2"]);
+    assert!(m.contains("lenght_m"), "{m}");
+    // Values the validator refuses, with its message.
+    let m = msg(&["rope.length_m=-1"]);
+    assert!(m.contains("rope.length_m") && m.contains("positive"), "{m}");
+    let m = msg(&["lidar.sees=walls"]);
+    assert!(m.contains("walls"), "{m}");
+    assert!(FieldSet::parse("rope.length_m").is_err());
+    assert!(FieldSet::parse("rope..length_m=1").is_err());
+}
+
+#[test]
+fn a_partial_table_is_its_leaves() {
+    let t: toml::Table = "[lidar]\nsees = \"everything\"\n[rope]\nlength_m = 2.5\n"
+        .parse()
+        .expect("toml");
+    let sets = FieldSet::from_table(&t);
+    let shown: Vec<String> = sets.iter().map(ToString::to_string).collect();
+    assert_eq!(shown, ["lidar.sees=everything", "rope.length_m=2.5"]);
+}
