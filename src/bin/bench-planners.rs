@@ -7,15 +7,14 @@
 // A command line prints its results and errors.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
-use std::num::{NonZeroU32, NonZeroUsize};
+use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use crane_bench::bench::{
-    ALL_SETS, BenchPlan, EVALUATION_SETS, preflight, resolve_scenarios_with, run_benchmark,
-};
-use crane_bench::{Criterion, Registry, Summary};
+use crane_bench::bench::{ALL_SETS, BenchPlan, EVALUATION_SETS, Request, merge, run_benchmark};
+use crane_bench::shard::Shard;
+use crane_bench::{BenchError, Criterion, Registry, Summary};
 use crane_core::{FieldSet, Scenario};
 
 /// Runs every planner on the same seeded targets of a scenario set and writes tidy CSV,
@@ -25,13 +24,42 @@ use crane_core::{FieldSet, Scenario};
     name = "bench-planners",
     version,
     long_about = None,
+    args_conflicts_with_subcommands = true,
     after_help = "Writes into --out: episodes.csv (one row per scenario, planner and episode), \
                   summary.csv (one row per scenario and planner), meta.json (revision, \
                   versions, seeds, each planner's resolved configuration, machine) and the \
-                  plots as PNG and SVG.\n\
+                  plots as PNG and SVG; with --sweep also sweep.csv and the sweep's plots; \
+                  with --shard the shard's part and records.bin, for `bench-planners merge`.\n\
                   Exit status: 0 done; 1 a run or a write failed; 2 bad input (nothing run, \
                   nothing written)."
 )]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: Args,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum Command {
+    /// Join the output directories of every shard of one run (`--shard I/N`, I = 0 to
+    /// N-1) into the files of the whole run: the same CSV and plots, byte for byte with
+    /// --no-timings. Shards of another revision, versions or request are refused.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged run.
+        #[arg(long)]
+        out: PathBuf,
+        /// Threads for rebuilding the planners' records [default: the number of cores].
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+/// The options of a run.
+#[derive(Debug, clap::Args)]
 struct Args {
     /// Scenario: a shipped set name (see --list), a path to a .toml file, or `all` for
     /// the four evaluation sets (loading/unloading, free/fence).
@@ -48,6 +76,16 @@ struct Args {
     /// a bare word; repeatable. The default --out then names the settings.
     #[arg(long = "set", value_name = "FIELD=VALUE", value_parser = FieldSet::parse)]
     sets: Vec<FieldSet>,
+    /// Sweep a scenario field over values: `FIELD=V1,V2,...` or `FIELD=START:STOP:STEP`
+    /// (STOP included); repeat for a grid (at most 10,000 cells). Every cell is
+    /// validated before any episode; writes sweep.csv and the success, time and swing
+    /// against each swept field [default --out: results/sweep/<scenario>_<fields>].
+    #[arg(long = "sweep", value_name = "FIELD=VALUES")]
+    sweeps: Vec<String>,
+    /// Run the I-th of N disjoint slices of the job list (I from 0), for `merge`
+    /// [default --out: the run's with /shard-I-of-N].
+    #[arg(long, value_name = "I/N", value_parser = Shard::parse)]
+    shard: Option<Shard>,
     /// Episodes (seeded targets) per planner and scenario [default: the scenario's
     /// `episodes`, 100 for the shipped sets].
     #[arg(long)]
@@ -89,52 +127,75 @@ fn parse_criterion(s: &str) -> Result<Criterion, String> {
 
 /// Checks the arguments and resolves them into a plan; the error is the message.
 fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
-    let scenarios =
-        resolve_scenarios_with(&args.scenario, &args.sets).map_err(|e| e.to_string())?;
-    let planners = registry
-        .select_for(args.planners.as_deref(), &scenarios)
-        .map_err(|e| e.to_string())?;
-    preflight(&scenarios, &planners).map_err(|e| e.to_string())?;
-    let episodes = match args.episodes {
-        None => None,
-        Some(n) => Some(NonZeroU32::new(n).ok_or("--episodes must be at least 1")?),
-    };
     let threads = match args.threads {
         None => std::thread::available_parallelism().unwrap_or(NonZeroUsize::MIN),
         Some(n) => NonZeroUsize::new(n).ok_or("--threads must be at least 1")?,
     };
-    let name = if args.scenario == ALL_SETS {
-        ALL_SETS.to_string()
-    } else {
-        scenarios[0].name.clone()
+    if args.episodes == Some(0) {
+        return Err("--episodes must be at least 1".into());
+    }
+    let request = Request {
+        scenario: args.scenario.clone(),
+        sets: args.sets.iter().map(ToString::to_string).collect(),
+        sweep: args.sweeps.clone(),
+        planners: Vec::new(),
+        episodes: args.episodes,
+        seed: args.seed,
+        criterion: args.success,
+        plots: !args.no_plots,
+        timings: !args.no_timings,
     };
-    // A run on changed scenarios does not overwrite the shipped sets' results.
-    let name = std::iter::once(name)
-        .chain(args.sets.iter().map(ToString::to_string))
-        .collect::<Vec<_>>()
-        .join("+");
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| Path::new("results").join("bench").join(name));
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let plan = request
+        .plan(
+            registry,
+            args.planners.as_deref(),
+            (PathBuf::new(), threads, !args.quiet, shard),
+        )
+        .map_err(|e| e.to_string())?;
+    let out = args.out.clone().unwrap_or_else(|| default_out(args, &plan));
     if out.exists() && !out.is_dir() {
         return Err(format!(
             "--out {} exists and is not a directory",
             out.display()
         ));
     }
-    Ok(BenchPlan {
-        scenarios,
-        planners,
-        episodes,
-        seed: args.seed,
-        out,
-        threads,
-        timings: !args.no_timings,
-        plots: !args.no_plots,
-        progress: !args.quiet,
-        criterion: args.success,
-    })
+    Ok(BenchPlan { out, ..plan })
+}
+
+/// results/bench/<scenario> (`all` for the four sets), the settings appended with `+`;
+/// a sweep's under results/sweep/ with its fields; a shard's in shard-I-of-N below.
+fn default_out(args: &Args, plan: &BenchPlan) -> PathBuf {
+    let name = if args.scenario == ALL_SETS {
+        ALL_SETS.to_string()
+    } else {
+        match &plan.sweep {
+            Some(sw) => sw.cells[0].base.clone(),
+            None => plan.scenarios[0].name.clone(),
+        }
+    };
+    // A run on changed scenarios does not overwrite the shipped sets' results.
+    let mut name = std::iter::once(name)
+        .chain(args.sets.iter().map(ToString::to_string))
+        .collect::<Vec<_>>()
+        .join("+");
+    let mut out = match &plan.sweep {
+        Some(sw) => {
+            for a in &sw.grid.axes {
+                name.push('_');
+                name.push_str(&a.path);
+            }
+            Path::new("results").join("sweep").join(name)
+        }
+        None => Path::new("results").join("bench").join(name),
+    };
+    if !plan.shard.is_whole() {
+        out = out.join(format!(
+            "shard-{}-of-{}",
+            plan.shard.index, plan.shard.count
+        ));
+    }
+    out
 }
 
 fn list(registry: &Registry) {
@@ -199,8 +260,42 @@ fn print_table(summaries: &[Summary], criterion: Criterion) {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let cli = Cli::parse();
     let registry = Registry::builtin();
+    if let Some(Command::Merge { dirs, out, threads }) = &cli.command {
+        let threads = match threads {
+            None => std::thread::available_parallelism().unwrap_or(NonZeroUsize::MIN),
+            Some(n) => match NonZeroUsize::new(*n) {
+                Some(n) => n,
+                None => {
+                    eprintln!("error: --threads must be at least 1");
+                    return ExitCode::from(2);
+                }
+            },
+        };
+        return match merge(dirs, out, &registry, threads) {
+            Ok(report) => {
+                println!(
+                    "merged {} shards: wrote {} files to {}",
+                    dirs.len(),
+                    report.written.len(),
+                    out.display()
+                );
+                ExitCode::SUCCESS
+            }
+            Err(
+                e @ (BenchError::Write { .. } | BenchError::Csv { .. } | BenchError::Plot { .. }),
+            ) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
+    let args = cli.run;
     if args.list {
         list(&registry);
         return ExitCode::SUCCESS;

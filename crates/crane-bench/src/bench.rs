@@ -16,8 +16,11 @@ use crate::error::BenchError;
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
 use crate::output::{PendingFiles, episodes_csv, git_revision, machine, summary_csv, versions};
 use crate::plots::{self, View};
-use crate::registry::PlannerEntry;
-use crate::run::{RunConfig, run_scenario};
+use crate::registry::{PlannerEntry, Registry};
+use crate::run::{RunConfig, run_scenario_jobs};
+use crate::shard::Shard;
+use crate::sweep::{Axis, Cell, Grid};
+use serde::{Deserialize, Serialize};
 
 /// The evaluation sets that [`ALL_SETS`] stands for (the paper's Table 3 tasks).
 pub const EVALUATION_SETS: [&str; 4] = [
@@ -76,6 +79,119 @@ pub struct BenchPlan {
     pub progress: bool,
     /// Which episodes count as successes in the rates, plots and medians.
     pub criterion: Criterion,
+    /// The sweep whose cells the scenarios are ([`crate::sweep`]); `None` for a run
+    /// of the scenarios as they are.
+    pub sweep: Option<SweepRun>,
+    /// The slice of the job list to run ([`Shard::WHOLE`] for all of it).
+    pub shard: Shard,
+    /// What the command line asked for, recorded in `meta.json` so that shards can be
+    /// merged ([`merge`]); `None` for plans built in code (not mergeable).
+    pub request: Option<Request>,
+}
+
+/// A sweep in a plan: its grid and its cells (the plan's scenarios, in order).
+#[derive(Debug, Clone)]
+pub struct SweepRun {
+    /// The grid.
+    pub grid: Grid,
+    /// The cells.
+    pub cells: Vec<Cell>,
+}
+
+/// What a `bench-planners` run was asked for, as `meta.json` records it under
+/// `request`: with the same revision and models, it gives the same plan.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Request {
+    /// `--scenario`.
+    pub scenario: String,
+    /// `--set`, in order.
+    pub sets: Vec<String>,
+    /// `--sweep`, in order, as given.
+    pub sweep: Vec<String>,
+    /// The registry entries run, in order.
+    pub planners: Vec<String>,
+    /// `--episodes`.
+    pub episodes: Option<u32>,
+    /// `--seed`.
+    pub seed: Option<u64>,
+    /// `--success`.
+    pub criterion: Criterion,
+    /// Whether the plots are drawn.
+    pub plots: bool,
+    /// Whether wall-clock timings are measured.
+    pub timings: bool,
+}
+
+impl Request {
+    /// Resolves the request into a plan (every scenario and cell validated, every
+    /// planner built once, before any episode); `planners` `None` takes the registry's
+    /// default choice for the scenarios.
+    pub fn plan(
+        &self,
+        registry: &Registry,
+        names: Option<&[String]>,
+        (out, threads, progress, shard): (PathBuf, NonZeroUsize, bool, Shard),
+    ) -> Result<BenchPlan, BenchError> {
+        let sets = parse_all(&self.sets, FieldSet::parse)?;
+        let axes = parse_all(&self.sweep, Axis::parse)?;
+        let grid = Grid::new(axes).map_err(|problem| BenchError::Request {
+            what: "--sweep".into(),
+            problem,
+        })?;
+        let (scenarios, sweep) = if grid.is_empty() {
+            (resolve_scenarios_with(&self.scenario, &sets)?, None)
+        } else {
+            let bases: Vec<&str> = if self.scenario == ALL_SETS {
+                EVALUATION_SETS.to_vec()
+            } else {
+                vec![self.scenario.as_str()]
+            };
+            let cells = crate::sweep::cells(&bases, &sets, &grid)?;
+            let scenarios = cells.iter().map(|c| Arc::clone(&c.scenario)).collect();
+            (scenarios, Some(SweepRun { grid, cells }))
+        };
+        let planners = registry.select_for(names, &scenarios)?;
+        preflight(&scenarios, &planners)?;
+        let episodes = match self.episodes {
+            None => None,
+            Some(n) => Some(NonZeroU32::new(n).ok_or_else(|| BenchError::Request {
+                what: "--episodes".into(),
+                problem: "must be at least 1".into(),
+            })?),
+        };
+        let request = Request {
+            planners: planners.iter().map(|e| e.name.to_string()).collect(),
+            ..self.clone()
+        };
+        Ok(BenchPlan {
+            scenarios,
+            planners,
+            episodes,
+            seed: self.seed,
+            out,
+            threads,
+            timings: self.timings,
+            plots: self.plots,
+            progress,
+            criterion: self.criterion,
+            sweep,
+            shard,
+            request: Some(request),
+        })
+    }
+}
+
+fn parse_all<T>(specs: &[String], f: fn(&str) -> Result<T, String>) -> Result<Vec<T>, BenchError> {
+    specs
+        .iter()
+        .map(|s| {
+            f(s).map_err(|problem| BenchError::Request {
+                what: s.clone(),
+                problem,
+            })
+        })
+        .collect()
 }
 
 /// What a benchmark wrote.
@@ -110,11 +226,19 @@ pub fn preflight(scenarios: &[Arc<Scenario>], planners: &[PlannerEntry]) -> Resu
 }
 
 /// Runs `plan` and writes its files into `plan.out` (all or, on an error, none); every
-/// planner is built for every scenario first ([`preflight`]).
+/// planner is built for every scenario first ([`preflight`]). A shard of a run
+/// ([`BenchPlan::shard`]) writes its part of the tables, no plots, and `records.bin`
+/// for [`merge`].
 pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
     preflight(&plan.scenarios, &plan.planners)?;
+    if !plan.shard.is_whole() && plan.request.is_none() {
+        return Err(BenchError::Request {
+            what: "--shard".into(),
+            problem: "a shard records its request for the merge; this plan has none".into(),
+        });
+    }
     let t0 = Instant::now();
-    let (records, runs) = run_all(
+    let (records, runs) = run_shard(
         &plan.scenarios,
         &plan.planners,
         &Sweep {
@@ -125,31 +249,70 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
             progress: plan.progress,
             criterion: plan.criterion,
         },
+        plan.shard,
     )?;
     let wall_s = t0.elapsed().as_secs_f64();
+    write_run(plan, records, &runs, wall_s, None)
+}
+
+/// Writes a run's files: the tables, `meta.json` and (for a whole run with plots) the
+/// figures; a shard also `records.bin`. `merged` lists the shard directories a merge
+/// read.
+fn write_run(
+    plan: &BenchPlan,
+    records: Vec<EpisodeRecord>,
+    runs: &Runs,
+    wall_s: f64,
+    merged: Option<&[PathBuf]>,
+) -> Result<BenchReport, BenchError> {
     let summaries = Summary::all(&records);
+    let pooled = pooled_by_model(&records);
     let mut files = PendingFiles::default();
     let out = &plan.out;
     add_tables(&mut files, out, &records, &summaries)?;
-    let doc = serde_json::json!({
+    let whole = plan.shard.is_whole();
+    if let Some(sw) = &plan.sweep {
+        crate::sweep::add_sweep_outputs(
+            &mut files,
+            out,
+            &sw.grid,
+            &sw.cells,
+            &pooled,
+            (plan.criterion, plan.plots && whole),
+        )?;
+    }
+    let mut doc = serde_json::json!({
         "tool": "bench-planners",
         "git_revision": git_revision(),
         "versions": versions(),
         "planners": plan.planners.iter().map(|e| e.name).collect::<Vec<_>>(),
-        "scenarios": scenarios_meta(&runs, &plan.planners)?,
+        "scenarios": scenarios_meta(runs, &plan.planners)?,
         "threads": plan.threads.get(),
         "timings": plan.timings,
         "success_criterion": plan.criterion.name(),
         "wall_time_s": if plan.timings { wall_s } else { 0.0 },
         "machine": machine(),
     });
+    if let Some(req) = &plan.request {
+        doc["request"] = serde_json::to_value(req)?;
+    }
+    if !whole {
+        doc["shard"] = serde_json::to_value(plan.shard)?;
+        files.add(
+            out.join("records.bin"),
+            crate::shard::records_bytes(&records),
+        );
+    }
+    if let Some(dirs) = merged {
+        doc["merged_from"] = dirs.iter().map(|d| d.display().to_string()).collect();
+    }
     files.add(out.join("meta.json"), serde_json::to_vec_pretty(&doc)?);
-    if plan.plots {
+    if plan.plots && whole && plan.sweep.is_none() {
         let title = "Success rate (95 % Wilson interval)";
         add_plots(
             &mut files,
             out,
-            &runs,
+            runs,
             &records,
             &summaries,
             true,
@@ -159,10 +322,155 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
     let written = commit(files, out)?;
     Ok(BenchReport {
         summaries,
-        pooled: Summary::all(&pooled_by_model(&records)),
+        pooled: Summary::all(&pooled),
         wall_s,
         written,
     })
+}
+
+/// Joins the output directories of every shard of one run into `out`: the same
+/// `episodes.csv`, `summary.csv`, `sweep.csv` and plots as the whole run (byte for byte
+/// with `--no-timings`), and a `meta.json` that lists the shards. Refuses, before
+/// writing anything, directories that are not shards of one request, revision and
+/// versions, or that miss or repeat a shard.
+pub fn merge(
+    dirs: &[PathBuf],
+    out: &Path,
+    registry: &Registry,
+    threads: NonZeroUsize,
+) -> Result<BenchReport, BenchError> {
+    let refuse = |problem: String| BenchError::Merge { problem };
+    let mut metas = Vec::new();
+    for d in dirs {
+        let path = d.join("meta.json");
+        let text = std::fs::read(&path).map_err(|e| refuse(format!("{}: {e}", path.display())))?;
+        let meta: serde_json::Value = serde_json::from_slice(&text)
+            .map_err(|e| refuse(format!("{}: {e}", path.display())))?;
+        metas.push(meta);
+    }
+    let Some(first) = metas.first() else {
+        return Err(refuse("name the shard directories to merge".into()));
+    };
+    for (d, m) in dirs.iter().zip(&metas) {
+        for key in ["tool", "git_revision", "versions", "request", "planners"] {
+            if m.get(key) != first.get(key) {
+                return Err(refuse(format!(
+                    "{} differs from {} in `{key}`: {} against {}",
+                    d.display(),
+                    dirs[0].display(),
+                    m.get(key).unwrap_or(&serde_json::Value::Null),
+                    first.get(key).unwrap_or(&serde_json::Value::Null)
+                )));
+            }
+        }
+    }
+    let mut shards = Vec::new();
+    for (d, m) in dirs.iter().zip(&metas) {
+        let shard: Shard = m
+            .get("shard")
+            .cloned()
+            .and_then(|v| serde_json::from_value(v).ok())
+            .ok_or_else(|| {
+                refuse(format!(
+                    "{} is not a shard's output (no `shard` in meta.json)",
+                    d.display()
+                ))
+            })?;
+        shards.push(shard);
+    }
+    let count = shards[0].count;
+    let mut seen = vec![false; count as usize];
+    for (d, s) in dirs.iter().zip(&shards) {
+        if s.count != count {
+            return Err(refuse(format!(
+                "{} is shard {s} of another split than {}/{count}",
+                d.display(),
+                shards[0].index
+            )));
+        }
+        if std::mem::replace(&mut seen[s.index as usize], true) {
+            return Err(refuse(format!(
+                "shard {s} is given twice ({})",
+                d.display()
+            )));
+        }
+    }
+    if let Some(missing) = seen.iter().position(|x| !x) {
+        return Err(refuse(format!("shard {missing}/{count} is missing")));
+    }
+    let request: Request = first
+        .get("request")
+        .cloned()
+        .and_then(|v| serde_json::from_value(v).ok())
+        .ok_or_else(|| {
+            refuse(format!(
+                "{}: meta.json has no readable `request`",
+                dirs[0].display()
+            ))
+        })?;
+    let plan = request.plan(
+        registry,
+        Some(&request.planners),
+        (out.to_path_buf(), threads, false, Shard::WHOLE),
+    )?;
+    let mut records = Vec::new();
+    for d in dirs {
+        let path = d.join("records.bin");
+        let bytes = std::fs::read(&path).map_err(|e| refuse(format!("{}: {e}", path.display())))?;
+        records.extend(crate::shard::read_records(&bytes, &path).map_err(refuse)?);
+    }
+    // The whole run's order: scenarios, then planners, then episodes.
+    let scenario_at = |name: &str| plan.scenarios.iter().position(|s| s.name == name);
+    let planner_at = |name: &str| plan.planners.iter().position(|e| e.name == name);
+    let mut keyed = Vec::with_capacity(records.len());
+    for r in records {
+        let (Some(si), Some(pi)) = (scenario_at(&r.scenario), planner_at(&r.planner)) else {
+            return Err(refuse(format!(
+                "a record of {} / {} that the request does not hold",
+                r.scenario, r.planner
+            )));
+        };
+        keyed.push(((si, pi, r.episode), r));
+    }
+    keyed.sort_by_key(|(k, _)| *k);
+    let expected: usize = plan
+        .scenarios
+        .iter()
+        .map(|s| plan.episodes.map_or(s.episodes, NonZeroU32::get) as usize * plan.planners.len())
+        .sum();
+    if keyed.len() != expected || keyed.windows(2).any(|w| w[0].0 == w[1].0) {
+        return Err(refuse(format!(
+            "the shards hold {} records; the run has {expected} episodes",
+            keyed.len()
+        )));
+    }
+    let runs: Runs = plan
+        .scenarios
+        .iter()
+        .map(|s| {
+            (
+                Arc::clone(s),
+                RunConfig {
+                    episodes: plan.episodes.map_or(s.episodes, NonZeroU32::get),
+                    seed: plan.seed.unwrap_or(s.seed),
+                    threads: plan.threads.get(),
+                    timings: plan.timings,
+                    criterion: plan.criterion,
+                },
+            )
+        })
+        .collect();
+    let wall_s: f64 = metas
+        .iter()
+        .filter_map(|m| m.get("wall_time_s").and_then(serde_json::Value::as_f64))
+        .sum();
+    write_run(
+        &plan,
+        keyed.into_iter().map(|(_, r)| r).collect(),
+        &runs,
+        wall_s,
+        Some(dirs),
+    )
 }
 
 /// `records` with each PPO seed entry's episodes under its model's name
@@ -232,43 +540,73 @@ pub(crate) struct Sweep {
 /// Each scenario of a run with the configuration it ran under.
 pub(crate) type Runs = Vec<(Arc<Scenario>, RunConfig)>;
 
-/// Runs every planner of `planners` on every scenario, with a progress bar per scenario
-/// when `sweep.progress`. Returns the records and each scenario with the configuration
-/// it ran under.
+/// Runs every planner of `planners` on every scenario, with one progress bar over all
+/// of them when `sweep.progress`. Returns the records and each scenario with the
+/// configuration it ran under.
 pub(crate) fn run_all(
     scenarios: &[Arc<Scenario>],
     planners: &[PlannerEntry],
     sweep: &Sweep,
 ) -> Result<(Vec<EpisodeRecord>, Runs), BenchError> {
-    let mut records: Vec<EpisodeRecord> = Vec::new();
-    let mut runs = Vec::new();
-    for s in scenarios {
-        let cfg = RunConfig {
+    run_shard(scenarios, planners, sweep, Shard::WHOLE)
+}
+
+/// [`run_all`] for the jobs of `shard` only.
+pub(crate) fn run_shard(
+    scenarios: &[Arc<Scenario>],
+    planners: &[PlannerEntry],
+    sweep: &Sweep,
+    shard: Shard,
+) -> Result<(Vec<EpisodeRecord>, Runs), BenchError> {
+    let cfgs: Vec<RunConfig> = scenarios
+        .iter()
+        .map(|s| RunConfig {
             episodes: sweep.episodes.map_or(s.episodes, NonZeroU32::get),
             seed: sweep.seed.unwrap_or(s.seed),
             threads: sweep.threads.get(),
             timings: sweep.timings,
             criterion: sweep.criterion,
-        };
-        let total = (cfg.episodes as usize * planners.len()) as u64;
-        let bar = if sweep.progress {
-            let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-            b.set_style(
-                ProgressStyle::with_template(
-                    "{prefix:>16} [{bar:30}] {pos}/{len} episodes {per_sec} eta {eta}",
-                )?
-                .progress_chars("=> "),
-            );
-            b.set_prefix(s.name.clone());
-            b
-        } else {
-            ProgressBar::hidden()
-        };
-        let recs = run_scenario(s, planners, &cfg, &|done| bar.set_position(done as u64));
-        bar.finish();
+        })
+        .collect();
+    let jobs: Vec<usize> = cfgs
+        .iter()
+        .map(|c| c.episodes as usize * planners.len())
+        .collect();
+    let mine = |offset: usize, n: usize| (0..n).filter(|j| shard.takes(offset + j)).count();
+    let mut total = 0usize;
+    let mut offset = 0usize;
+    for n in &jobs {
+        total += mine(offset, *n);
+        offset += n;
+    }
+    let bar = if sweep.progress {
+        let b = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());
+        b.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>16} [{bar:30}] {pos}/{len} episodes {per_sec} eta {eta}",
+            )?
+            .progress_chars("=> "),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut records: Vec<EpisodeRecord> = Vec::new();
+    let mut runs = Vec::new();
+    let mut offset = 0usize;
+    let mut before = 0u64;
+    for ((s, cfg), n) in scenarios.iter().zip(cfgs).zip(jobs) {
+        bar.set_prefix(s.name.clone());
+        let keep = |j: usize| shard.takes(offset + j);
+        let recs = run_scenario_jobs(s, planners, &cfg, &keep, &|done| {
+            bar.set_position(before + done as u64);
+        });
+        before += recs.len() as u64;
+        offset += n;
         records.extend(recs);
         runs.push((Arc::clone(s), cfg));
     }
+    bar.finish();
     Ok((records, runs))
 }
 

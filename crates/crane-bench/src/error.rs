@@ -114,6 +114,20 @@ pub enum BenchError {
     /// A scenario could not be resolved or loaded.
     #[error(transparent)]
     Scenario(#[from] crane_core::ScenarioError),
+    /// A command-line request that cannot be run (a bad sweep, shard or setting).
+    #[error("{what}: {problem}")]
+    Request {
+        /// The argument at fault.
+        what: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// Shard directories that cannot be merged into one run.
+    #[error("cannot merge: {problem}")]
+    Merge {
+        /// Why.
+        problem: String,
+    },
     /// A planner name that the registry does not hold.
     #[error("unknown planner `{name}` (registered: {})", registered.join(", "))]
     UnknownPlanner {

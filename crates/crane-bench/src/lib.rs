@@ -33,7 +33,9 @@ pub mod paper;
 pub mod plots;
 pub mod registry;
 pub mod run;
+pub mod shard;
 pub mod stats;
+pub mod sweep;
 
 pub use bench::{BenchPlan, BenchReport, run_benchmark};
 pub use error::{BenchError, BuildError, Unavailable};

@@ -156,7 +156,7 @@ pub struct EpisodeRecord {
     /// Steps up to the end or the first reach whose swing passed the plan's swing
     /// envelope; `None` for planners whose plan assumes none.
     pub envelope_exceeded_steps: Option<u32>,
-    /// The episode's trace, kept for plots (not written to the CSV).
+    /// The episode's trace at `f32` precision, kept for plots (not written to the CSV).
     pub trace: Vec<crane_sim::TraceSample>,
 }
 
@@ -294,7 +294,9 @@ impl EpisodeRecord {
             act_us_max: s.act_us_max,
             fallbacks: s.fallbacks,
             envelope_exceeded_steps: s.envelope_exceeded_steps,
-            trace: s.trace,
+            // Kept at f32 precision, as shards store them (crate::shard), so that merged
+            // shards draw the plots of the whole run.
+            trace: s.trace.into_iter().map(crate::shard::at_f32).collect(),
         }
     }
 

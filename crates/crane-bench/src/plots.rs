@@ -620,3 +620,109 @@ pub fn learning_curves<DB: DrawingBackend>(
     }
     legend(&mut chart, SeriesLabelPosition::LowerRight)
 }
+
+/// A sweep's lines: each band's value against the swept field (its points' x) with the
+/// band (interval or quartiles) shaded, one colour and legend entry per band; with
+/// `labels`, x is the index of a value that is not a number and is labelled with it.
+pub fn sweep_lines<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    bands: &[Band],
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    labels: Option<&[String]>,
+) -> PlotResult {
+    let pts: Vec<(f64, f64)> = bands
+        .iter()
+        .flat_map(|b| b.points.iter())
+        .flat_map(|&(x, m, lo, hi)| [(x, m), (x, lo), (x, hi)])
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    let fit = |v: &mut dyn Iterator<Item = f64>| {
+        v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        })
+    };
+    let (mut x0, mut x1) = fit(&mut pts.iter().map(|p| p.0));
+    let (mut y0, mut y1) = fit(&mut pts.iter().map(|p| p.1));
+    if !(x0.is_finite() && x1.is_finite()) {
+        (x0, x1) = (0.0, 1.0);
+    }
+    if !(y0.is_finite() && y1.is_finite()) {
+        (y0, y1) = (0.0, 1.0);
+    }
+    let xpad = ((x1 - x0) * 0.05).max(0.5 * f64::from(u8::from(x1 == x0)) + 1e-3);
+    let ypad = ((y1 - y0) * 0.05).max(1e-3);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (y0 - ypad)..(y1 + ypad))
+        .map_err(err)?;
+    let label_of = |x: &f64| match labels {
+        Some(l) => {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                l.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        }
+        None => {
+            let t = format!("{x:.3}");
+            let t = t.trim_end_matches('0').trim_end_matches('.');
+            if t == "-0" { "0".into() } else { t.to_string() }
+        }
+    };
+    let n_labels = labels.map_or(10, |l| l.len().max(2));
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_labels(n_labels)
+        .x_label_formatter(&label_of)
+        .draw()
+        .map_err(err)?;
+    for (i, b) in bands.iter().enumerate() {
+        let c = colour(i);
+        let finite: Vec<&(f64, f64, f64, f64)> = b
+            .points
+            .iter()
+            .filter(|p| p.1.is_finite() && p.2.is_finite() && p.3.is_finite())
+            .collect();
+        if finite.len() > 1 {
+            let outline: Vec<(f64, f64)> = finite
+                .iter()
+                .map(|p| (p.0, p.3))
+                .chain(finite.iter().rev().map(|p| (p.0, p.2)))
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.15).filled())))
+                .map_err(err)?;
+        }
+        chart
+            .draw_series(
+                finite
+                    .iter()
+                    .map(|p| PathElement::new(vec![(p.0, p.2), (p.0, p.3)], c.stroke_width(1))),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                finite.iter().map(|p| (p.0, p.1)),
+                c.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(b.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
+        chart
+            .draw_series(
+                finite
+                    .iter()
+                    .map(|p| Circle::new((p.0, p.1), 3, c.filled())),
+            )
+            .map_err(err)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
+}

@@ -152,11 +152,29 @@ pub fn run_scenario(
     cfg: &RunConfig,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<EpisodeRecord> {
+    run_scenario_jobs(scenario, entries, cfg, &|_| true, progress)
+}
+
+/// [`run_scenario`] for the jobs `keep` accepts: job `p * episodes + e` is planner `p`'s
+/// episode `e` (the order of the records).
+pub fn run_scenario_jobs(
+    scenario: &Arc<Scenario>,
+    entries: &[PlannerEntry],
+    cfg: &RunConfig,
+    keep: &(dyn Fn(usize) -> bool + Sync),
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<EpisodeRecord> {
     let per = cfg.episodes as usize;
-    let jobs = entries.len() * per;
+    let n = entries.len();
+    // Interleave planners so that progress shows all of them.
+    let order: Vec<(usize, usize)> = (0..n * per)
+        .map(|j| (j % n, j / n))
+        .filter(|&(p, e)| keep(p * per + e))
+        .collect();
+    let jobs = order.len();
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<EpisodeRecord>>> = Mutex::new(vec![None; jobs]);
+    let results: Mutex<Vec<Option<EpisodeRecord>>> = Mutex::new(vec![None; n * per]);
     std::thread::scope(|scope| {
         for _ in 0..cfg.threads.max(1).min(jobs.max(1)) {
             scope.spawn(|| {
@@ -168,11 +186,9 @@ pub fn run_scenario(
                 };
                 loop {
                     let j = next.fetch_add(1, Ordering::Relaxed);
-                    if j >= jobs {
+                    let Some(&(p, e)) = order.get(j) else {
                         break;
-                    }
-                    // Interleave planners so that progress shows all of them.
-                    let (e, p) = (j / entries.len(), j % entries.len());
+                    };
                     let rec = w.job(p, e as u32, cfg);
                     if let Ok(mut r) = results.lock() {
                         r[p * per + e] = Some(rec);

@@ -54,6 +54,9 @@ fn meta_json_holds_the_configs_the_scenario_builds() {
         plots: false,
         progress: false,
         criterion: crane_bench::Criterion::Reach,
+        sweep: None,
+        shard: crane_bench::shard::Shard::WHOLE,
+        request: None,
     };
     run_benchmark(&plan).expect("run");
     let meta: serde_json::Value =

@@ -184,6 +184,9 @@ fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
         plots: false,
         progress: false,
         criterion: crane_bench::Criterion::Reach,
+        sweep: None,
+        shard: crane_bench::shard::Shard::WHOLE,
+        request: None,
     };
     let report = run_benchmark(&plan).expect("run");
     assert_eq!(report.written.len(), 3, "{:?}", report.written);

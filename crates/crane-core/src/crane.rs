@@ -228,8 +228,25 @@ fn invalid(file: &Path, field: &str, problem: impl Into<String>) -> CraneError {
 }
 
 impl CraneSpec {
-    /// Reads and checks a crane URDF.
+    /// Reads and checks a crane URDF. A file read once is kept for the rest of the
+    /// process (sweeps resolve one scenario many times), so a change to it while the
+    /// process runs is not seen.
     pub fn from_urdf_file(path: &Path) -> Result<CraneSpec, CraneError> {
+        static READ: std::sync::Mutex<Vec<(std::path::PathBuf, CraneSpec)>> =
+            std::sync::Mutex::new(Vec::new());
+        if let Ok(read) = READ.lock()
+            && let Some((_, spec)) = read.iter().find(|(p, _)| p == path)
+        {
+            return Ok(spec.clone());
+        }
+        let spec = Self::read_urdf_file(path)?;
+        if let Ok(mut read) = READ.lock() {
+            read.push((path.to_path_buf(), spec.clone()));
+        }
+        Ok(spec)
+    }
+
+    fn read_urdf_file(path: &Path) -> Result<CraneSpec, CraneError> {
         let robot = urdf_rs::read_file(path).map_err(|e| CraneError::Read {
             file: path.to_path_buf(),
             message: e.to_string(),

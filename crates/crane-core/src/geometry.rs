@@ -240,6 +240,24 @@ pub enum MeshError {
 
 /// Reads a Wavefront OBJ file into one parry triangle mesh (all models merged), scaled.
 pub fn load_obj_trimesh(path: &Path, scale: f64) -> Result<SharedShape, MeshError> {
+    // A mesh and its BVH are built once per file and scale for the rest of the process
+    // (sweeps resolve one scenario many times); the shape is shared, not copied.
+    type Loaded = Vec<((std::path::PathBuf, u64), SharedShape)>;
+    static LOADED: std::sync::Mutex<Loaded> = std::sync::Mutex::new(Vec::new());
+    let key = (path.to_path_buf(), scale.to_bits());
+    if let Ok(loaded) = LOADED.lock()
+        && let Some((_, shape)) = loaded.iter().find(|(k, _)| *k == key)
+    {
+        return Ok(shape.clone());
+    }
+    let shape = read_obj_trimesh(path, scale)?;
+    if let Ok(mut loaded) = LOADED.lock() {
+        loaded.push((key, shape.clone()));
+    }
+    Ok(shape)
+}
+
+fn read_obj_trimesh(path: &Path, scale: f64) -> Result<SharedShape, MeshError> {
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
