@@ -318,3 +318,74 @@ fn three_shards_merged_give_the_whole_runs_files() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+#[test]
+fn a_scene_family_runs_every_planner_on_its_drawn_scenes() {
+    let out = tmp("family");
+    let family =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/families/unloading_clutter.toml");
+    let spec = format!("family:{}", family.display());
+    let o = run(&[
+        "--scenario",
+        &spec,
+        "--scenes",
+        "3",
+        "--episodes",
+        "2",
+        "--planners",
+        "direct-track,rrt-mpc",
+        "--no-timings",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let (header, rows) = csv_rows(&out.join("family_summary.csv"));
+    assert_eq!(header[..4], ["family", "planner", "scenes", "episodes"]);
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        assert_eq!(
+            (r[0].as_str(), r[2].as_str(), r[3].as_str()),
+            ("unloading_clutter", "3", "6")
+        );
+    }
+    // Per scene in summary.csv: 3 scenes x 2 planners.
+    let (_, per_scene) = csv_rows(&out.join("summary.csv"));
+    let scenes: std::collections::BTreeSet<&str> =
+        per_scene.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        scenes.into_iter().collect::<Vec<_>>(),
+        [
+            "unloading_clutter#0",
+            "unloading_clutter#1",
+            "unloading_clutter#2"
+        ]
+    );
+    assert!(out.join("paths_unloading_clutter_0_top.png").is_file());
+    // --scenes without a family, and a family with a sweep, are refused.
+    let bad = tmp("family-bad");
+    let b = bad.to_str().unwrap();
+    refused(
+        &["--scenario", "unloading_fence", "--scenes", "3", "--out", b],
+        &bad,
+        "--scenes",
+    );
+    refused(
+        &[
+            "--scenario",
+            &spec,
+            "--sweep",
+            "rope.length_m=3,3.5",
+            "--out",
+            b,
+        ],
+        &bad,
+        "family",
+    );
+    refused(
+        &["--scenario", "family:/nowhere.toml", "--out", b],
+        &bad,
+        "nowhere",
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

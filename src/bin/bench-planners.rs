@@ -61,8 +61,9 @@ enum Command {
 /// The options of a run.
 #[derive(Debug, clap::Args)]
 struct Args {
-    /// Scenario: a shipped set name (see --list), a path to a .toml file, or `all` for
-    /// the four evaluation sets (loading/unloading, free/fence).
+    /// Scenario: a shipped set name (see --list), a path to a .toml file, `all` for
+    /// the four evaluation sets (loading/unloading, free/fence), or `family:FILE` for
+    /// the scenes drawn from a scene family file (see scenarios/families/).
     #[arg(long, default_value = "unloading_fence")]
     scenario: String,
     /// Comma-separated planner names (see --list); a PPO model's name (`ppo-model1`)
@@ -82,6 +83,10 @@ struct Args {
     /// against each swept field [default --out: results/sweep/<scenario>_<fields>].
     #[arg(long = "sweep", value_name = "FIELD=VALUES")]
     sweeps: Vec<String>,
+    /// Scenes drawn from a scene family (`--scenario family:FILE`) [default: the
+    /// family's `scenes`].
+    #[arg(long)]
+    scenes: Option<u32>,
     /// Run the I-th of N disjoint slices of the job list (I from 0), for `merge`
     /// [default --out: the run's with /shard-I-of-N].
     #[arg(long, value_name = "I/N", value_parser = Shard::parse)]
@@ -138,6 +143,7 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
         scenario: args.scenario.clone(),
         sets: args.sets.iter().map(ToString::to_string).collect(),
         sweep: args.sweeps.clone(),
+        scenes: args.scenes,
         planners: Vec::new(),
         episodes: args.episodes,
         seed: args.seed,
@@ -166,6 +172,16 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
 /// results/bench/<scenario> (`all` for the four sets), the settings appended with `+`;
 /// a sweep's under results/sweep/ with its fields; a shard's in shard-I-of-N below.
 fn default_out(args: &Args, plan: &BenchPlan) -> PathBuf {
+    if let Some(f) = &plan.family {
+        let mut out = Path::new("results").join("family").join(&f.name);
+        if !plan.shard.is_whole() {
+            out = out.join(format!(
+                "shard-{}-of-{}",
+                plan.shard.index, plan.shard.count
+            ));
+        }
+        return out;
+    }
     let name = if args.scenario == ALL_SETS {
         ALL_SETS.to_string()
     } else {

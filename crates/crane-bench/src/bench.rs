@@ -87,6 +87,20 @@ pub struct BenchPlan {
     /// What the command line asked for, recorded in `meta.json` so that shards can be
     /// merged ([`merge`]); `None` for plans built in code (not mergeable).
     pub request: Option<Request>,
+    /// The scene family whose drawn scenes the scenarios are (`--scenario family:FILE`).
+    pub family: Option<FamilyRun>,
+}
+
+/// A scene family in a plan: its name and description (its scenes are the plan's
+/// scenarios, `<name>#<k>`).
+#[derive(Debug, Clone)]
+pub struct FamilyRun {
+    /// The family's name.
+    pub name: String,
+    /// What it draws.
+    pub description: String,
+    /// The family file.
+    pub file: PathBuf,
 }
 
 /// A sweep in a plan: its grid and its cells (the plan's scenarios, in order).
@@ -109,6 +123,9 @@ pub struct Request {
     pub sets: Vec<String>,
     /// `--sweep`, in order, as given.
     pub sweep: Vec<String>,
+    /// `--scenes` (scene families only).
+    #[serde(default)]
+    pub scenes: Option<u32>,
     /// The registry entries run, in order.
     pub planners: Vec<String>,
     /// `--episodes`.
@@ -139,7 +156,44 @@ impl Request {
             what: "--sweep".into(),
             problem,
         })?;
-        let (scenarios, sweep) = if grid.is_empty() {
+        let family_file = self.scenario.strip_prefix(FAMILY_PREFIX);
+        if self.scenes.is_some() && family_file.is_none() {
+            return Err(BenchError::Request {
+                what: "--scenes".into(),
+                problem: format!("only for a scene family (--scenario {FAMILY_PREFIX}FILE)"),
+            });
+        }
+        let mut family = None;
+        let (scenarios, sweep) = if let Some(file) = family_file {
+            if !grid.is_empty() || !sets.is_empty() {
+                return Err(BenchError::Request {
+                    what: "--sweep/--set".into(),
+                    problem: "a scene family draws its own scenes; set fields in its base scenario"
+                        .into(),
+                });
+            }
+            let f = crane_core::Family::load(Path::new(file)).map_err(|e| BenchError::Request {
+                what: "--scenario".into(),
+                problem: e.to_string(),
+            })?;
+            let n = self.scenes.unwrap_or(f.scenes);
+            if n == 0 {
+                return Err(BenchError::Request {
+                    what: "--scenes".into(),
+                    problem: "must be at least 1".into(),
+                });
+            }
+            let drawn = f.draw_scenes(n).map_err(|e| BenchError::Request {
+                what: "--scenario".into(),
+                problem: e.to_string(),
+            })?;
+            family = Some(FamilyRun {
+                name: f.name.clone(),
+                description: f.description.clone(),
+                file: f.source.clone(),
+            });
+            (drawn.into_iter().map(Arc::new).collect(), None)
+        } else if grid.is_empty() {
             (resolve_scenarios_with(&self.scenario, &sets)?, None)
         } else {
             let bases: Vec<&str> = if self.scenario == ALL_SETS {
@@ -178,6 +232,7 @@ impl Request {
             sweep,
             shard,
             request: Some(request),
+            family,
         })
     }
 }
@@ -296,6 +351,15 @@ fn write_run(
     if let Some(req) = &plan.request {
         doc["request"] = serde_json::to_value(req)?;
     }
+    if let Some(f) = &plan.family {
+        doc["family"] = serde_json::json!({
+            "name": f.name,
+            "description": f.description,
+            "file": f.file.display().to_string(),
+            "scenes": plan.scenarios.len(),
+        });
+        add_family_outputs(&mut files, out, f, (runs, &pooled), plan.plots && whole)?;
+    }
     if !whole {
         doc["shard"] = serde_json::to_value(plan.shard)?;
         files.add(
@@ -307,7 +371,7 @@ fn write_run(
         doc["merged_from"] = dirs.iter().map(|d| d.display().to_string()).collect();
     }
     files.add(out.join("meta.json"), serde_json::to_vec_pretty(&doc)?);
-    if plan.plots && whole && plan.sweep.is_none() {
+    if plan.plots && whole && plan.sweep.is_none() && plan.family.is_none() {
         let title = "Success rate (95 % Wilson interval)";
         add_plots(
             &mut files,
@@ -320,6 +384,17 @@ fn write_run(
         )?;
     }
     let written = commit(files, out)?;
+    // A family's printed table is over all its scenes.
+    let pooled = match &plan.family {
+        Some(f) => pooled
+            .into_iter()
+            .map(|r| EpisodeRecord {
+                scenario: f.name.clone(),
+                ..r
+            })
+            .collect(),
+        None => pooled,
+    };
     Ok(BenchReport {
         summaries,
         pooled: Summary::all(&pooled),
@@ -327,6 +402,121 @@ fn write_run(
         written,
     })
 }
+
+/// `--scenario family:FILE` names a scene family file ([`crane_core::family`]).
+pub const FAMILY_PREFIX: &str = "family:";
+
+/// Column names of `family_summary.csv`.
+pub const FAMILY_COLUMNS: [&str; 14] = [
+    "family",
+    "planner",
+    "scenes",
+    "episodes",
+    "success_rate",
+    "success_ci_low",
+    "success_ci_high",
+    "placement_rate",
+    "reach_rate",
+    "scene_rate_min",
+    "scene_rate_median",
+    "scene_rate_max",
+    "time_ratio_median",
+    "max_swing_deg_median",
+];
+
+/// Queues a family's `family_summary.csv` (per planner, a PPO model's seeds pooled: the
+/// rates over every scene's episodes with the Wilson interval, the spread of the
+/// scenes' own rates) and, with `plots`, its success, time and swing figures over the
+/// pooled scenes.
+fn add_family_outputs(
+    files: &mut PendingFiles,
+    out: &Path,
+    f: &FamilyRun,
+    (runs, pooled): (&Runs, &[EpisodeRecord]),
+    plots: bool,
+) -> Result<(), BenchError> {
+    let per_scene = Summary::all(pooled);
+    let all: Vec<EpisodeRecord> = pooled
+        .iter()
+        .map(|r| EpisodeRecord {
+            scenario: f.name.clone(),
+            ..r.clone()
+        })
+        .collect();
+    let totals = Summary::all(&all);
+    let mut w = ::csv::Writer::from_writer(Vec::new());
+    let io = |e: ::csv::Error| BenchError::Csv {
+        file: "family_summary.csv",
+        source: std::io::Error::other(e),
+    };
+    w.write_record(FAMILY_COLUMNS).map_err(io)?;
+    for t in &totals {
+        let mut rates: Vec<f64> = per_scene
+            .iter()
+            .filter(|s| s.planner == t.planner)
+            .map(|s| s.success_rate)
+            .collect();
+        rates.sort_by(f64::total_cmp);
+        let q = crate::metrics::quartiles(&rates);
+        w.write_record([
+            f.name.clone(),
+            t.planner.clone(),
+            rates.len().to_string(),
+            t.episodes.to_string(),
+            crate::output::num(t.success_rate, 4),
+            crate::output::num(t.success_ci_low, 4),
+            crate::output::num(t.success_ci_high, 4),
+            crate::output::num(t.placement_rate[0], 4),
+            crate::output::num(t.reach_rate[0], 4),
+            crate::output::num(rates.first().copied().unwrap_or(f64::NAN), 2),
+            crate::output::num(q[0], 2),
+            crate::output::num(rates.last().copied().unwrap_or(f64::NAN), 2),
+            crate::output::num(t.time_ratio_median, 3),
+            crate::output::num(t.max_swing_deg[0], 3),
+        ])
+        .map_err(io)?;
+    }
+    let bytes = w.into_inner().map_err(|e| BenchError::Csv {
+        file: "family_summary.csv",
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    files.add(out.join("family_summary.csv"), bytes);
+    if plots {
+        let title = format!(
+            "Success rate over {} drawn scenes (95 % Wilson interval)",
+            per_scene
+                .iter()
+                .map(|s| &s.scenario)
+                .collect::<std::collections::BTreeSet<_>>()
+                .len()
+        );
+        add_plots(files, out, &[], &all, &totals, false, (&title, &[]))?;
+        // The lift paths over the first scenes, to see what was drawn.
+        for (s, _) in runs.iter().take(FAMILY_PATH_PLOTS) {
+            let mine: Vec<EpisodeRecord> = pooled
+                .iter()
+                .filter(|r| r.scenario == s.name)
+                .cloned()
+                .collect();
+            let stem = s.name.replace('#', "_");
+            for (view, tag) in [(View::Top, "top"), (View::Side, "side")] {
+                for (p, b) in plots::render(
+                    out,
+                    &format!("paths_{stem}_{tag}"),
+                    (900, 800),
+                    &|a| plots::paths(a, s, &mine, view),
+                    &|a| plots::paths(a, s, &mine, view),
+                )? {
+                    files.add(p, b);
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The scenes of a family whose lift paths are drawn.
+const FAMILY_PATH_PLOTS: usize = 3;
 
 /// Joins the output directories of every shard of one run into `out`: the same
 /// `episodes.csv`, `summary.csv`, `sweep.csv` and plots as the whole run (byte for byte

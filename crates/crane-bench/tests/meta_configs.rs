@@ -57,6 +57,7 @@ fn meta_json_holds_the_configs_the_scenario_builds() {
         sweep: None,
         shard: crane_bench::shard::Shard::WHOLE,
         request: None,
+        family: None,
     };
     run_benchmark(&plan).expect("run");
     let meta: serde_json::Value =

@@ -187,6 +187,7 @@ fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
         sweep: None,
         shard: crane_bench::shard::Shard::WHOLE,
         request: None,
+        family: None,
     };
     let report = run_benchmark(&plan).expect("run");
     assert_eq!(report.written.len(), 3, "{:?}", report.written);
