@@ -444,43 +444,10 @@ fn add_family_outputs(
         })
         .collect();
     let totals = Summary::all(&all);
-    let mut w = ::csv::Writer::from_writer(Vec::new());
-    let io = |e: ::csv::Error| BenchError::Csv {
-        file: "family_summary.csv",
-        source: std::io::Error::other(e),
-    };
-    w.write_record(FAMILY_COLUMNS).map_err(io)?;
-    for t in &totals {
-        let mut rates: Vec<f64> = per_scene
-            .iter()
-            .filter(|s| s.planner == t.planner)
-            .map(|s| s.success_rate)
-            .collect();
-        rates.sort_by(f64::total_cmp);
-        let q = crate::metrics::quartiles(&rates);
-        w.write_record([
-            f.name.clone(),
-            t.planner.clone(),
-            rates.len().to_string(),
-            t.episodes.to_string(),
-            crate::output::num(t.success_rate, 4),
-            crate::output::num(t.success_ci_low, 4),
-            crate::output::num(t.success_ci_high, 4),
-            crate::output::num(t.placement_rate[0], 4),
-            crate::output::num(t.reach_rate[0], 4),
-            crate::output::num(rates.first().copied().unwrap_or(f64::NAN), 2),
-            crate::output::num(q[0], 2),
-            crate::output::num(rates.last().copied().unwrap_or(f64::NAN), 2),
-            crate::output::num(t.time_ratio_median, 3),
-            crate::output::num(t.max_swing_deg[0], 3),
-        ])
-        .map_err(io)?;
-    }
-    let bytes = w.into_inner().map_err(|e| BenchError::Csv {
-        file: "family_summary.csv",
-        source: std::io::Error::other(e.to_string()),
-    })?;
-    files.add(out.join("family_summary.csv"), bytes);
+    files.add(
+        out.join("family_summary.csv"),
+        csv("family_summary.csv", family_csv(f, &per_scene, &totals))?,
+    );
     if plots {
         let title = format!(
             "Success rate over {} drawn scenes (95 % Wilson interval)",
@@ -513,6 +480,46 @@ fn add_family_outputs(
         }
     }
     Ok(())
+}
+
+/// The bytes of `family_summary.csv`: per planner of `totals` (the family's episodes
+/// pooled), with the spread of the rates in `per_scene`.
+fn family_csv(
+    f: &FamilyRun,
+    per_scene: &[Summary],
+    totals: &[Summary],
+) -> std::io::Result<Vec<u8>> {
+    let mut w = ::csv::Writer::from_writer(Vec::new());
+    w.write_record(FAMILY_COLUMNS)
+        .map_err(std::io::Error::other)?;
+    for t in totals {
+        let mut rates: Vec<f64> = per_scene
+            .iter()
+            .filter(|s| s.planner == t.planner)
+            .map(|s| s.success_rate)
+            .collect();
+        rates.sort_by(f64::total_cmp);
+        let q = crate::metrics::quartiles(&rates);
+        w.write_record([
+            f.name.clone(),
+            t.planner.clone(),
+            rates.len().to_string(),
+            t.episodes.to_string(),
+            crate::output::num(t.success_rate, 4),
+            crate::output::num(t.success_ci_low, 4),
+            crate::output::num(t.success_ci_high, 4),
+            crate::output::num(t.placement_rate[0], 4),
+            crate::output::num(t.reach_rate[0], 4),
+            crate::output::num(rates.first().copied().unwrap_or(f64::NAN), 2),
+            crate::output::num(q[0], 2),
+            crate::output::num(rates.last().copied().unwrap_or(f64::NAN), 2),
+            crate::output::num(t.time_ratio_median, 3),
+            crate::output::num(t.max_swing_deg[0], 3),
+        ])
+        .map_err(std::io::Error::other)?;
+    }
+    w.into_inner()
+        .map_err(|e| std::io::Error::other(e.to_string()))
 }
 
 /// The scenes of a family whose lift paths are drawn.
