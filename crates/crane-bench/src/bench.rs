@@ -834,6 +834,14 @@ pub(crate) fn scenarios_meta(
         if !s.overrides.is_empty() {
             doc["overrides"] = s.overrides.iter().map(ToString::to_string).collect();
         }
+        let d = &s.disturbances;
+        if d.is_on() {
+            doc["disturbances"] = serde_json::json!({
+                "wind": d.wind,
+                "noise": d.noise,
+                "actuators": d.actuators,
+            });
+        }
         out.push(doc);
     }
     Ok(out)

@@ -472,14 +472,18 @@ pub fn paths<DB: DrawingBackend>(
         .map_err(err)?
         .label("target region")
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], RED.stroke_width(2)));
+    // Paths drawn to a tenth of a pixel's worth of the axes (a 1000-pixel figure):
+    // the figure is the same, its SVG a fraction of the size.
+    let tol = 1e-4 * ((hi.0 - lo.0).max(hi.1 - lo.1) + 2.0 * pad);
     let planners = unique(records.iter().map(|r| r.planner.as_str()));
     for (pi, p) in planners.iter().enumerate() {
         let c = colour(pi);
         let mut first = true;
         for r in records.iter().filter(|r| r.planner == *p) {
+            let pts: Vec<(f64, f64)> = r.trace.iter().map(|t| proj(t.payload)).collect();
             let s = chart
                 .draw_series(LineSeries::new(
-                    r.trace.iter().map(|t| proj(t.payload)),
+                    simplify(&pts, tol),
                     c.mix(0.55).stroke_width(1),
                 ))
                 .map_err(err)?;
@@ -498,6 +502,45 @@ pub fn paths<DB: DrawingBackend>(
         .label("start")
         .legend(|(x, y)| Circle::new((x + 6, y), 4, BLACK.filled()));
     legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+/// The points of the polyline `pts` that stay within `tol` of it (Ramer-Douglas-Peucker):
+/// every dropped point lies within `tol` of the segment drawn in its place.
+pub fn simplify(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
+    if pts.len() < 3 {
+        return pts.to_vec();
+    }
+    let mut keep = vec![false; pts.len()];
+    keep[0] = true;
+    keep[pts.len() - 1] = true;
+    let mut spans = vec![(0, pts.len() - 1)];
+    while let Some((a, b)) = spans.pop() {
+        let (p, q) = (pts[a], pts[b]);
+        let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+        let len2 = dx * dx + dy * dy;
+        let dist = |r: (f64, f64)| {
+            let t = if len2 > 0.0 {
+                (((r.0 - p.0) * dx + (r.1 - p.1) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (r.0 - p.0 - t * dx).hypot(r.1 - p.1 - t * dy)
+        };
+        let far = (a + 1..b)
+            .map(|i| (i, dist(pts[i])))
+            .max_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((i, d)) = far
+            && d > tol
+        {
+            keep[i] = true;
+            spans.push((a, i));
+            spans.push((i, b));
+        }
+    }
+    pts.iter()
+        .zip(keep)
+        .filter_map(|(p, k)| k.then_some(*p))
+        .collect()
 }
 
 /// One learning curve: a label and (steps, value) points.
@@ -725,4 +768,45 @@ pub fn sweep_lines<DB: DrawingBackend>(
             .map_err(err)?;
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::simplify;
+
+    #[test]
+    fn simplify_keeps_the_shape_within_the_tolerance() {
+        // A densely sampled quarter circle of radius 10 and a straight run.
+        let mut pts: Vec<(f64, f64)> = (0..=500)
+            .map(|k| {
+                let a = std::f64::consts::FRAC_PI_2 * f64::from(k) / 500.0;
+                (10.0 * a.cos(), 10.0 * a.sin())
+            })
+            .collect();
+        pts.extend((1..=200).map(|k| (-0.05 * f64::from(k), 10.0)));
+        let tol = 0.01;
+        let kept = simplify(&pts, tol);
+        assert!(
+            kept.len() < pts.len() / 10,
+            "{} of {}",
+            kept.len(),
+            pts.len()
+        );
+        assert_eq!(kept.first(), pts.first());
+        assert_eq!(kept.last(), pts.last());
+        // Every original point lies within tol of the simplified polyline.
+        let seg = |p: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let t = (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            (p.0 - a.0 - t * dx).hypot(p.1 - a.1 - t * dy)
+        };
+        for p in &pts {
+            let d = kept
+                .windows(2)
+                .map(|w| seg(*p, w[0], w[1]))
+                .fold(f64::INFINITY, f64::min);
+            assert!(d <= tol + 1e-12, "{p:?} is {d} away");
+        }
+        assert_eq!(simplify(&pts[..2], tol), pts[..2].to_vec());
+    }
 }

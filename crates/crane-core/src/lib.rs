@@ -12,6 +12,7 @@
 
 pub mod bound;
 pub mod crane;
+pub mod disturbance;
 pub mod episode;
 pub mod error;
 pub mod family;
@@ -22,6 +23,7 @@ pub mod scenario;
 
 pub use bound::{TimeBound, joint_min_time, transport_time_lower_bound};
 pub use crane::{Actuator, CraneSpec, IkSolution, JointLimit, JointPos, LinkFrame};
+pub use disturbance::Disturbances;
 pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task};
 pub use error::{CraneError, ScenarioError};
 pub use family::{Family, FamilyError};

@@ -79,6 +79,24 @@ impl FieldSet {
         let (last, parents) = segs.split_last().ok_or("empty field path")?;
         let mut here = root;
         for (i, seg) in parents.iter().enumerate() {
+            // A section the file leaves at its defaults can still be set: a disturbance
+            // section starts from its default table, a planner's table from an empty
+            // one (its keys are checked when the planner reads it).
+            if let toml::Value::Table(t) = here
+                && !t.contains_key(*seg)
+            {
+                let fresh = match i {
+                    0 if *seg == "planners" => Some(toml::Table::new()),
+                    0 => crate::disturbance::default_section(seg),
+                    1 if segs[0] == "planners" && crate::scenario::PLANNER_TABLES.contains(seg) => {
+                        Some(toml::Table::new())
+                    }
+                    _ => None,
+                };
+                if let Some(table) = fresh {
+                    t.insert((*seg).to_string(), toml::Value::Table(table));
+                }
+            }
             here = child(here, seg).ok_or_else(|| missing(&segs[..i].join("."), seg))?;
         }
         if let toml::Value::Table(t) = here

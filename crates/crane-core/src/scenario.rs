@@ -8,6 +8,7 @@ use parry3d::shape::SharedShape;
 use serde::Deserialize;
 
 use crate::crane::{CraneSpec, JointPos};
+use crate::disturbance::{ActuatorSpec, Disturbances, NoiseSpec, WindSpec};
 use crate::error::ScenarioError;
 use crate::geometry::{
     SceneItem, SceneKind, StaticScene, ground_item, load_obj_trimesh, pose_xyz_yaw, truck_items,
@@ -41,6 +42,12 @@ struct ScenarioFile {
     environment: Vec<ObstacleFile>,
     #[serde(default)]
     planners: toml::Table,
+    #[serde(default)]
+    wind: WindSpec,
+    #[serde(default)]
+    noise: NoiseSpec,
+    #[serde(default)]
+    actuators: ActuatorSpec,
 }
 
 #[derive(Debug, Deserialize)]
@@ -107,6 +114,10 @@ fn yes() -> bool {
 }
 
 // ---------------------------------------------------------------- validated types
+
+/// The planners' tables a scenario may hold (`[planners.mpc]`, ...), each read and
+/// checked by its planner's configuration.
+pub const PLANNER_TABLES: [&str; 4] = ["mpc", "reference", "rrt", "track"];
 
 /// Loading (ground to truck bed) or unloading (bed to ground).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -486,6 +497,9 @@ pub struct Scenario {
     pub scene: StaticScene,
     /// Raw `[planners.<name>]` tables, parsed by each planner's `Config`.
     pub planners: toml::Table,
+    /// Wind, observation noise and actuator errors (`[wind]`, `[noise]`,
+    /// `[actuators]`; all off by default).
+    pub disturbances: Disturbances,
     /// The fields changed from the file before validation ([`Scenario::load_with`]), in
     /// the order they were applied; empty for the file as it is.
     pub overrides: Vec<FieldSet>,
@@ -724,6 +738,24 @@ impl Validator<'_> {
         if let Err((field, problem)) = f.reward.check() {
             return Err(self.err(&field, problem));
         }
+        if let Some(k) = f
+            .planners
+            .keys()
+            .find(|k| !PLANNER_TABLES.contains(&k.as_str()))
+        {
+            return Err(self.err(
+                &format!("planners.{k}"),
+                format!("no planner reads it (known: {})", PLANNER_TABLES.join(", ")),
+            ));
+        }
+        let disturbances = Disturbances {
+            wind: f.wind,
+            noise: f.noise,
+            actuators: f.actuators,
+        };
+        if let Err((field, problem)) = disturbances.check() {
+            return Err(self.err(&field, problem));
+        }
         if f.target.half_extents.iter().any(|h| !(*h >= 0.0)) {
             return Err(self.err("target.half_extents", "must not be negative"));
         }
@@ -782,6 +814,7 @@ impl Validator<'_> {
             lidar: f.lidar,
             scene,
             planners: f.planners,
+            disturbances,
             overrides: Vec::new(),
         };
         self.check_geometry(&scenario)?;

@@ -89,3 +89,43 @@ fn a_partial_table_is_its_leaves() {
     let shown: Vec<String> = sets.iter().map(ToString::to_string).collect();
     assert_eq!(shown, ["lidar.sees=everything", "rope.length_m=2.5"]);
 }
+
+/// A section the file leaves out (a disturbance, a planner's table) can be set field by
+/// field; a key no section has, or a planner table no planner reads, is refused.
+#[test]
+fn sections_a_file_leaves_out_can_be_set_and_typos_are_refused() {
+    let base = load(&[]).expect("shipped");
+    assert!(!base.disturbances.is_on());
+    assert!(base.planners.is_empty());
+    let s = load(&[
+        "wind.mean_m_s.1=8",
+        "noise.swing_rad=0.01",
+        "actuators.delay_steps=1",
+        "planners.mpc.estimator_accel_std=0.5",
+    ])
+    .expect("valid changes");
+    assert_eq!(s.disturbances.wind.mean_m_s, [0.0, 8.0]);
+    assert_eq!(
+        s.disturbances.wind.gust_tau_s,
+        base.disturbances.wind.gust_tau_s
+    );
+    assert_eq!(s.disturbances.noise.swing_rad, 0.01);
+    assert_eq!(s.disturbances.actuators.delay_steps, 1);
+    let mpc = s
+        .planners
+        .get("mpc")
+        .and_then(|t| t.as_table())
+        .expect("mpc");
+    assert_eq!(
+        mpc.get("estimator_accel_std").and_then(|v| v.as_float()),
+        Some(0.5)
+    );
+    for (set, names) in [
+        ("noise.swing_deg=1", "swing_deg"),
+        ("planners.mcp.w_position=1", "mcp"),
+        ("gust.mean_m_s=1", "gust"),
+    ] {
+        let err = load(&[set]).expect_err(set).to_string();
+        assert!(err.contains(names), "{set}: {err}");
+    }
+}

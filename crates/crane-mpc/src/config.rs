@@ -291,6 +291,11 @@ pub struct MpcConfig {
     pub max_iter: u32,
     /// Solver tolerance on the duality gap and the feasibility residuals (default: 1e-7).
     pub tolerance: f64,
+    /// Process noise of the swing estimator, the Kalman filter that runs when the
+    /// scenario's `[noise]` makes the swing or the payload's state noisy: the standard
+    /// deviation of a white angular acceleration on each swing angle (rad/s^2)
+    /// (default: 2).
+    pub estimator_accel_std: f64,
     /// The reference (from `[planners.reference]`, not from this table; a record of
     /// the resolved config writes it beside this one, not inside).
     #[serde(skip)]
@@ -315,6 +320,7 @@ impl Default for MpcConfig {
             fallback_decel_fraction: 0.5,
             max_iter: 50,
             tolerance: 1e-7,
+            estimator_accel_std: 2.0,
             reference: ReferenceConfig::default(),
         }
     }
@@ -393,6 +399,7 @@ impl MpcConfig {
             ));
         }
         check_range(t, "tolerance", self.tolerance, 0.0, 1e-2)?;
+        check_range(t, "estimator_accel_std", self.estimator_accel_std, 0.0, 1e3)?;
         self.reference.validate()
     }
 }

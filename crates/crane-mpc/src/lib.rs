@@ -107,6 +107,7 @@
 //! cost 0.17 ms and 10 0.28 ms per solve at N = 30 in isolation.
 
 pub mod config;
+pub mod estimate;
 pub mod kin;
 pub mod model;
 mod mpc;

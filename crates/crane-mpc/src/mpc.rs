@@ -9,6 +9,7 @@ use crane_core::{
 };
 
 use crate::config::MpcConfig;
+use crate::estimate::SwingFilter;
 use crate::kin::{joint_speeds, targets_for_speeds, tip_velocity};
 use crate::model::SwingModel;
 use crate::qp::{MpcQp, QpState, SolveStatus};
@@ -40,6 +41,8 @@ struct Episode {
     prev_accel: DVec3,
     window: Vec<(DVec3, DVec3)>,
     poses: Vec<DVec3>,
+    /// The swing estimator, where the scenario's swing is observed with noise.
+    filter: Option<SwingFilter>,
 }
 
 /// The swing-suppression MPC, a [`Controller`]: follows the reference plan given to
@@ -101,9 +104,14 @@ impl MpcController {
         self.ep.as_ref().map(|e| &e.qp)
     }
 
-    /// The decision state the QP starts from for observation `obs`.
-    fn state(ep: &Episode, obs: &Observation) -> QpState {
-        let [along, across] = ep.model.observe(obs);
+    /// The decision state the QP starts from for observation `obs`: the observed swing,
+    /// or its estimate where the swing is observed with noise.
+    fn state(ep: &mut Episode, obs: &Observation) -> QpState {
+        let measured = ep.model.observe(obs);
+        let [along, across] = match &mut ep.filter {
+            Some(f) => f.update(ep.prev_accel, measured),
+            None => measured,
+        };
         QpState {
             tip_pos: obs.tip_pos,
             tip_vel: tip_velocity(&ep.scenario.crane, &obs.joints, obs.joint_vel),
@@ -151,6 +159,7 @@ impl Controller for MpcController {
         };
         let reference = Reference::from_plan(&s, &plan, start_tip, &self.cfg.reference)?;
         let model = SwingModel::from_scenario(&s);
+        let filter = SwingFilter::for_scenario(&s, &model, self.cfg.estimator_accel_std);
         let theta_max = self
             .cfg
             .theta_max_deg
@@ -171,6 +180,7 @@ impl Controller for MpcController {
             prev_accel: DVec3::ZERO,
             window: vec![(DVec3::ZERO, DVec3::ZERO); n],
             poses: vec![DVec3::ZERO; n],
+            filter,
         });
         Ok(())
     }
@@ -184,7 +194,7 @@ impl Controller for MpcController {
         let s = Arc::clone(&ep.scenario);
         let dt = s.limits.control_period_s;
         let n = self.cfg.horizon;
-        let state = Self::state(&ep, obs);
+        let state = Self::state(&mut ep, obs);
         for k in 0..n {
             let r = ep.reference.at(obs.time_s + dt * (k + 1) as f64);
             ep.window[k] = (r.pos, r.vel);

@@ -84,7 +84,7 @@ fn a_zero_swing_limit_is_reported_infeasible_and_the_crane_slows_down() {
 fn a_non_finite_observation_falls_back_without_panicking() {
     let s = Arc::new(Scenario::by_name("loading_free").expect("scenario"));
     let task = Task::sample(Arc::clone(&s), 1);
-    let mut env = Env::new(task.clone(), SimConfig::default()).expect("env");
+    let env = Env::new(task.clone(), SimConfig::default()).expect("env");
     let mut ctrl = direct_mpc(MpcConfig::default()).expect("config");
     ctrl.reset(&task, None).expect("reset");
     let mut obs = env.observe();

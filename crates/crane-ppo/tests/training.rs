@@ -462,7 +462,7 @@ fn the_crane_env_and_controller_work_together() {
     assert_eq!(c.layout(), ObsLayout::Paper);
     let task = Task::sample(Arc::clone(&s), 3);
     c.reset(&task, None).unwrap();
-    let mut sim = crane_sim::Env::new(task.clone(), crane_sim::SimConfig::default()).unwrap();
+    let sim = crane_sim::Env::new(task.clone(), crane_sim::SimConfig::default()).unwrap();
     let o = sim.observe();
     let a1 = c.act(&o);
     let a2 = c.act(&o);

@@ -1,14 +1,16 @@
 //! The gym-style environment: `reset(seed)` and `step(action)` with the paper's states
 //! (Table 1) and rewards (Table 2).
 
+use std::collections::VecDeque;
 use std::sync::Arc;
 
 use crane_core::{
-    Action, Actuator, DVec3, JointPos, Observation, Outcome, Scenario, SwingState, Task,
+    Action, Actuator, DVec3, JointLimit, JointPos, Observation, Outcome, Scenario, SwingState, Task,
 };
 use rapier3d::prelude::Vector;
 
 use crate::SimConfig;
+use crate::disturb::{ObsNoise, Wind};
 use crate::world::CraneWorld;
 
 /// Why an environment could not be built.
@@ -43,8 +45,12 @@ pub struct StepInfo {
 /// What `step` returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
-    /// The observation after the step.
+    /// The observation after the step: what a planner gets (with the scenario's
+    /// `[noise]`, if any).
     pub obs: Observation,
+    /// The true state after the step, in the observation's form: what outcomes,
+    /// rewards and metrics are computed from. Equal to `obs` without `[noise]`.
+    pub state: Observation,
     /// The reward of the step.
     pub reward: f64,
     /// Set when the episode ended by itself (reached, collision, swing limit, diverged).
@@ -83,8 +89,17 @@ pub struct Env {
     lifted: bool,
     tip_vel: DVec3,
     lidar_dirs: Vec<Vector>,
-    lidar: Vec<f32>,
+    /// The true state and the planner's observation of it, after the last reset or step.
+    state: Observation,
+    obs: Observation,
     done: Option<Outcome>,
+    /// The joints' limits as the actuators move: the nominal ones, with `[actuators]`'s
+    /// speed error.
+    act_limits: [JointLimit; 3],
+    /// Joint targets commanded but not yet acted on (`[actuators] delay_steps` long).
+    pending: VecDeque<[f64; 3]>,
+    wind: Option<Wind>,
+    noise: Option<ObsNoise>,
     /// After [`Env::continue_after_reach`]: reaching no longer ends the episode, nor does
     /// the step budget.
     settling: bool,
@@ -99,6 +114,7 @@ impl Env {
         let lidar_dirs = s.lidar.directions().iter().map(|d| d.as_vec3()).collect();
         let q = s.start_joints(task.target);
         let world = CraneWorld::build(&s, &q, &cfg);
+        let s_limits = s.crane.limits();
         let mut env = Env {
             scenario: s,
             cfg,
@@ -111,8 +127,13 @@ impl Env {
             lifted: false,
             tip_vel: DVec3::ZERO,
             lidar_dirs,
-            lidar: Vec::new(),
+            state: Observation::default(),
+            obs: Observation::default(),
             done: None,
+            act_limits: s_limits,
+            pending: VecDeque::new(),
+            wind: None,
+            noise: None,
             settling: false,
         };
         env.start(task, &q);
@@ -139,11 +160,25 @@ impl Env {
         Ok(self.observe())
     }
 
-    /// The actuators, the tip command and the episode's counters at the start of `task`,
-    /// for a world just built at the start joints `q`.
+    /// The actuators, the tip command, the disturbances and the episode's counters at
+    /// the start of `task`, for a world just built at the start joints `q`.
     fn start(&mut self, task: Task, q: &JointPos) {
+        let s = Arc::clone(&self.scenario);
         self.act = [q.slew_rad, q.luff_rad, q.boom_m].map(|pos| Actuator { pos, vel: 0.0 });
-        self.tip_cmd = self.scenario.tip_for(self.scenario.payload.start);
+        self.tip_cmd = s.tip_for(s.payload.start);
+        let d = &s.disturbances;
+        let speed = 1.0 + d.actuators.speed_error;
+        self.act_limits = s.crane.limits().map(|l| JointLimit {
+            velocity: l.velocity * speed,
+            ..l
+        });
+        self.pending.clear();
+        self.pending.extend(std::iter::repeat_n(
+            q.to_array(),
+            d.actuators.delay_steps as usize,
+        ));
+        self.wind = d.wind.is_on().then(|| Wind::new(&d.wind, task.seed));
+        self.noise = d.noise.is_on().then(|| ObsNoise::new(&d.noise, task.seed));
         self.task = task;
         self.steps = 0;
         self.time_s = 0.0;
@@ -151,6 +186,7 @@ impl Env {
         self.tip_vel = DVec3::ZERO;
         self.done = None;
         self.settling = false;
+        self.measure();
     }
 
     /// Goes on after the episode ended as [`Outcome::Reached`]: from the next step on, a
@@ -192,7 +228,8 @@ impl Env {
         let s = Arc::clone(&self.scenario);
         if let Some(outcome) = self.done.clone() {
             return Step {
-                obs: self.observe(),
+                obs: self.obs.clone(),
+                state: self.state.clone(),
                 reward: 0.0,
                 terminated: Some(outcome),
                 truncated: false,
@@ -214,8 +251,12 @@ impl Env {
         let ik = s.crane.ik(wanted, self.act[0].pos);
         info.clipped |= ik.clipped;
         self.tip_cmd = ik.tip;
-        let target = ik.joints.to_array();
-        let limits = s.crane.limits();
+        let mut target = ik.joints.to_array();
+        if !self.pending.is_empty() {
+            self.pending.push_back(target);
+            target = self.pending.pop_front().unwrap_or(target);
+        }
+        let limits = self.act_limits;
         let substeps = s.limits.physics_substeps;
         let dt = s.limits.control_period_s / f64::from(substeps);
         let thr = s.limits.theta_thr_rad();
@@ -227,6 +268,10 @@ impl Env {
             }
             let q = self.joints();
             self.world.set_crane_target(&s.crane, &q);
+            if let Some(w) = &mut self.wind {
+                w.advance(dt);
+                self.world.apply_wind(w, &s);
+            }
             self.world.step();
             self.time_s += dt;
             let tip = self.world.tip();
@@ -253,7 +298,8 @@ impl Env {
             }
         }
         self.steps += 1;
-        let obs = self.observe();
+        self.measure();
+        let obs = &self.state;
         if outcome.is_none() && !self.settling && obs.distance_m < s.limits.reach_tol_m {
             outcome = Some(Outcome::Reached);
         }
@@ -289,7 +335,8 @@ impl Env {
             self.done.clone_from(&outcome);
         }
         Step {
-            obs,
+            obs: self.obs.clone(),
+            state: self.state.clone(),
             reward,
             terminated: outcome,
             truncated,
@@ -302,16 +349,28 @@ impl Env {
         SwingState::from_rope(w.tip(), self.tip_vel, w.pos(w.hook), w.vel(w.hook))
     }
 
-    /// The observation of the current state (casts the lidar rays).
-    pub fn observe(&mut self) -> Observation {
+    /// The observation of the current state a planner gets: the true state with the
+    /// scenario's `[noise]`, drawn once per step.
+    pub fn observe(&self) -> Observation {
+        self.obs.clone()
+    }
+
+    /// The true state, in the observation's form (outcomes and metrics use it).
+    pub fn state(&self) -> &Observation {
+        &self.state
+    }
+
+    /// Measures the true state (casting the lidar rays) and draws the planner's
+    /// observation of it.
+    fn measure(&mut self) {
         let w = &self.world;
         let hook = w.pos(w.hook);
         let payload = w.pos(w.payload);
         let range = self.scenario.lidar.range_m as f32;
-        let mut lidar = std::mem::take(&mut self.lidar);
+        let mut lidar = std::mem::take(&mut self.state.lidar_m);
         w.lidar(hook, &self.lidar_dirs, range, &mut lidar);
         let warning = lidar.iter().any(|&d| d < range);
-        let obs = Observation {
+        self.state = Observation {
             time_s: self.time_s,
             step: self.steps,
             payload_pos: payload,
@@ -327,9 +386,11 @@ impl Env {
             swing: self.swing(),
             joints: self.joints(),
             joint_vel: self.act.map(|a| a.vel),
-            lidar_m: lidar.clone(),
+            lidar_m: lidar,
         };
-        self.lidar = lidar;
-        obs
+        match &mut self.noise {
+            Some(n) => self.obs = n.observe(&self.state, range),
+            None => self.obs.clone_from(&self.state),
+        }
     }
 }

@@ -17,6 +17,11 @@
 //!   geometry on kinematic bodies) with an obstacle or the environment, ends the episode
 //!   as `Collision { with, by }`: what was hit and the part that hit it.
 //!
+//! - Disturbances, off unless a scenario's `[wind]`, `[noise]` or `[actuators]` turns
+//!   them on ([`disturb`]): wind as quadratic drag on the payload and the hook, noise on
+//!   the observation planners get ([`Step::obs`], while outcomes and metrics use the
+//!   true [`Step::state`]), and actuators that act late or at other speeds.
+//!
 //! # Solver settings, as measured
 //! Joint type: impulse joints. A multibody chain costs 150-2,100 us per physics step
 //! against 12-83 us for impulse joints, a 20-link multibody chain blows up when dragged
@@ -46,6 +51,7 @@
 //! 6,200 for 12 x 4 x 4. More links need proportionally more substeps: 8 links stay
 //! under 1 % only at 12 x 4 x 4 (2,450 steps/s).
 
+pub mod disturb;
 mod env;
 pub mod probe;
 mod runner;

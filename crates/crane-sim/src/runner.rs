@@ -144,19 +144,21 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
         .filter(|i| i.lidar_visible)
         .collect();
     let payload_shape = scenario.payload.shape();
+    // The controller acts on what it observes; the summary is of the true state.
     let mut obs = env.observe();
-    let mut s = EpisodeSummary::before_start(Outcome::Timeout, obs.distance_m);
+    let mut state = env.state().clone();
+    let mut s = EpisodeSummary::before_start(Outcome::Timeout, state.distance_m);
     s.envelope_exceeded_steps = opts.swing_envelope_deg.map(|_| 0);
     let mut sum_sq = 0.0;
     let mut act_total_us = 0.0;
     loop {
         if opts.trace {
-            s.trace.push(TraceSample::of(&obs));
+            s.trace.push(TraceSample::of(&state));
         }
         if opts.clearance {
             let pose = scenario
                 .payload
-                .pose_at(obs.payload_pos, scenario.payload.yaw_rad);
+                .pose_at(state.payload_pos, scenario.payload.yaw_rad);
             for b in &blockers {
                 if let Ok(d) = parry3d::query::distance(
                     &b.pose,
@@ -173,17 +175,18 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
         let us = t0.elapsed().as_secs_f64() * 1e6;
         act_total_us += us;
         s.act_us_max = s.act_us_max.max(us);
-        let prev = obs.payload_pos;
+        let prev = state.payload_pos;
         let st = env.step(action);
         s.steps += 1;
-        s.path_m += (st.obs.payload_pos - prev).length();
+        s.path_m += (st.state.payload_pos - prev).length();
         s.max_swing_deg = s.max_swing_deg.max(st.info.max_swing_rad.to_degrees());
         if let (Some(n), Some(e)) = (s.envelope_exceeded_steps.as_mut(), opts.swing_envelope_deg) {
             *n += u32::from(st.info.max_swing_rad.to_degrees() > e);
         }
-        let swing = st.obs.swing.angle_rad.to_degrees();
+        let swing = st.state.swing.angle_rad.to_degrees();
         sum_sq += swing * swing;
         obs = st.obs;
+        state = st.state;
         if let Some(o) = st.terminated {
             s.outcome = o;
             break;
@@ -193,13 +196,13 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
             break;
         }
     }
-    s.time_s = obs.time_s;
-    s.residual_swing_deg = obs.swing.angle_rad.to_degrees();
-    s.final_error_m = obs.distance_m;
+    s.time_s = state.time_s;
+    s.residual_swing_deg = state.swing.angle_rad.to_degrees();
+    s.final_error_m = state.distance_m;
     s.rms_swing_deg = (sum_sq / f64::from(s.steps.max(1))).sqrt();
     let mut decisions = s.steps;
     if opts.settle && env.continue_after_reach() {
-        let (p, steps, us) = settle(env, ctrl, obs.clone(), opts, &mut s.trace);
+        let (p, steps, us) = settle(env, ctrl, (obs, state.clone()), opts, &mut s.trace);
         decisions += steps;
         act_total_us += us.0;
         s.act_us_max = s.act_us_max.max(us.1);
@@ -207,20 +210,21 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
         s.final_error_m = p.error_m;
         s.placement = Some(p);
     } else if opts.trace {
-        s.trace.push(TraceSample::of(&obs));
+        s.trace.push(TraceSample::of(&state));
     }
     s.act_us_mean = act_total_us / f64::from(decisions.max(1));
     s.fallbacks = ctrl.stats().fallbacks;
     s
 }
 
-/// The placement window after the payload reached the target at `obs`: the controller
-/// acts for `success.settle_s` more; returns the placement, the steps taken and the
+/// The placement window after the payload reached the target (`(observed, true)` states
+/// there): the controller acts for `success.settle_s` more on what it observes, the
+/// placement is judged on the true state; returns the placement, the steps taken and the
 /// decisions' total and largest wall time (us).
 fn settle(
     env: &mut Env,
     ctrl: &mut dyn Controller,
-    mut obs: crane_core::Observation,
+    (mut obs, mut state): (crane_core::Observation, crane_core::Observation),
     opts: RunOptions,
     trace: &mut Vec<TraceSample>,
 ) -> (Placement, u32, (f64, f64)) {
@@ -231,7 +235,7 @@ fn settle(
     // it) over that time: the rope's links bounce by millimetres at a few hertz, which an
     // instantaneous velocity would count as motion.
     let span = ((SPEED_WINDOW_S / period).round() as usize).max(1);
-    let mut history = vec![obs.payload_pos];
+    let mut history = vec![state.payload_pos];
     let speed = |h: &[DVec3]| {
         let k = span.min(h.len() - 1);
         if k == 0 {
@@ -243,13 +247,13 @@ fn settle(
     let within = |o: &crane_core::Observation, h: &[DVec3]| {
         spec.holds(o.distance_m, o.swing.angle_rad.to_degrees(), speed(h))
     };
-    let mut since = within(&obs, &history).then_some(obs.time_s);
+    let mut since = within(&state, &history).then_some(state.time_s);
     let (mut total_us, mut max_us) = (0.0, 0.0f64);
     let mut ended_by = None;
     let mut taken = 0;
     for _ in 0..steps {
         if opts.trace {
-            trace.push(TraceSample::of(&obs));
+            trace.push(TraceSample::of(&state));
         }
         let t0 = Instant::now();
         let action = ctrl.act(&obs);
@@ -259,9 +263,10 @@ fn settle(
         let st = env.step(action);
         taken += 1;
         obs = st.obs;
-        history.push(obs.payload_pos);
-        since = if within(&obs, &history) {
-            since.or(Some(obs.time_s))
+        state = st.state;
+        history.push(state.payload_pos);
+        since = if within(&state, &history) {
+            since.or(Some(state.time_s))
         } else {
             None
         };
@@ -271,14 +276,14 @@ fn settle(
         }
     }
     if opts.trace {
-        trace.push(TraceSample::of(&obs));
+        trace.push(TraceSample::of(&state));
     }
     let placed = ended_by.is_none() && since.is_some();
     let p = Placement {
         placed,
         time_s: if placed { since } else { None },
-        error_m: obs.distance_m,
-        residual_swing_deg: obs.swing.angle_rad.to_degrees(),
+        error_m: state.distance_m,
+        residual_swing_deg: state.swing.angle_rad.to_degrees(),
         payload_speed_m_s: speed(&history),
         ended_by,
     };
@@ -303,7 +308,7 @@ pub fn run_task(
         } else {
             Outcome::PlanFailed
         };
-        return EpisodeSummary::before_start(outcome, env.observe().distance_m);
+        return EpisodeSummary::before_start(outcome, env.state().distance_m);
     }
     let opts = RunOptions {
         swing_envelope_deg: plan.and_then(|p| p.swing_envelope_deg),

@@ -301,6 +301,28 @@ impl CraneWorld {
         }
     }
 
+    /// Sets the wind's drag on the payload and the hook as their external forces for
+    /// the next physics step (the payload's projected area from its current
+    /// orientation; its long axis is the body's x).
+    pub fn apply_wind(&mut self, wind: &crate::disturb::Wind, s: &Scenario) {
+        let (vel, axis) = {
+            let b = &self.world.bodies[self.payload];
+            (
+                b.linvel().as_dvec3(),
+                (*b.rotation() * Vector::X).as_dvec3(),
+            )
+        };
+        let f = wind.payload_force(vel, axis, s.payload.length_m, s.payload.radius_m);
+        let hook_vel = self.vel(self.hook);
+        let fh = wind.hook_force(hook_vel, s.hook.radius_m);
+        for (h, f) in [(self.payload, f), (self.hook, fh)] {
+            if let Some(b) = self.world.bodies.get_mut(h) {
+                b.reset_forces(false);
+                b.add_force(v3(f), true);
+            }
+        }
+    }
+
     /// Advances the physics by one step.
     pub fn step(&mut self) {
         self.world.step();

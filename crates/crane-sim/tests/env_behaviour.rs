@@ -147,7 +147,7 @@ fn reset_with_a_seed_draws_the_same_target_and_restarts() {
 
 #[test]
 fn paper_observation_has_table_1_layout() {
-    let mut e = env("loading_lidar", 2);
+    let e = env("loading_lidar", 2);
     let o = e.observe();
     let v = o.paper_vector();
     assert_eq!(v.len(), crane_core::PAPER_OBS_LEN);
