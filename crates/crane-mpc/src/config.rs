@@ -294,7 +294,7 @@ pub struct MpcConfig {
     /// Process noise of the swing estimator, the Kalman filter that runs when the
     /// scenario's `[noise]` makes the swing or the payload's state noisy: the standard
     /// deviation of a white angular acceleration on each swing angle (rad/s^2)
-    /// (default: 2).
+    /// (default: 0.05, chosen on validation targets: docs/disturbances.md).
     pub estimator_accel_std: f64,
     /// The reference (from `[planners.reference]`, not from this table; a record of
     /// the resolved config writes it beside this one, not inside).
@@ -320,7 +320,7 @@ impl Default for MpcConfig {
             fallback_decel_fraction: 0.5,
             max_iter: 50,
             tolerance: 1e-7,
-            estimator_accel_std: 2.0,
+            estimator_accel_std: 0.05,
             reference: ReferenceConfig::default(),
         }
     }

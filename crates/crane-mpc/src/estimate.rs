@@ -141,16 +141,18 @@ impl SwingFilter {
 /// Variances of the measured `[rope, payload, rope rate, payload rate]`: the rope's from
 /// the swing noise, the payload's angle and rate from the payload's position and
 /// velocity noise and the hook's (at the rope joint's distance) over the payload's
-/// lever `c2` below the joint. A small floor keeps the filter well posed.
+/// lever `c2` below the joint. Each has a floor, what the linear model itself misses
+/// (0.001 rad, 0.01 rad/s): without it a rate observed without noise would pin the
+/// angle to the model's integral of it, and the angle's model error would grow unseen.
 fn measurement_variances(n: &NoiseSpec, m: &SwingModel, c2: f64) -> [f64; 4] {
-    let floor = 1e-8;
+    let (angle_floor, rate_floor) = (1e-6, 1e-4);
     let l1 = m.rope_joint_m;
     let sq = |x: f64| x * x;
     [
-        sq(n.swing_rad) + floor,
-        (sq(n.payload_pos_m) + sq(l1 * n.swing_rad)) / sq(c2) + floor,
-        sq(n.swing_rate_rad_s) + floor,
-        (sq(n.payload_vel_m_s) + sq(l1 * n.swing_rate_rad_s)) / sq(c2) + floor,
+        sq(n.swing_rad) + angle_floor,
+        (sq(n.payload_pos_m) + sq(l1 * n.swing_rad)) / sq(c2) + angle_floor,
+        sq(n.swing_rate_rad_s) + rate_floor,
+        (sq(n.payload_vel_m_s) + sq(l1 * n.swing_rate_rad_s)) / sq(c2) + rate_floor,
     ]
 }
 
