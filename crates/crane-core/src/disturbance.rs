@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 /// Wind: a horizontal air velocity, its mean plus gusts from an Ornstein-Uhlenbeck
 /// process per horizontal axis, acting on the payload and the hook by quadratic drag.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WindSpec {
     /// Mean air velocity, x and y (m/s).
@@ -49,7 +49,7 @@ impl WindSpec {
 
 /// Noise on the observation planners get (zero-mean Gaussian, standard deviations), and
 /// errors of the lidar's warning bit. Outcomes and metrics use the true state.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseSpec {
     /// On each swing-angle component, x and y (rad); the hook's observed position and
@@ -88,7 +88,7 @@ impl NoiseSpec {
 
 /// Actuator imperfections: a command that takes effect late, and joints that move at
 /// other speeds than their nominal limits (which is what planners are told).
-#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActuatorSpec {
     /// Control periods between a command and the actuators acting on it.

@@ -5,9 +5,11 @@
 //! A field is named by its path in the file: table keys joined by dots, an array element
 //! by its index (`target.center.1`), an element of an array of tables (`[[obstacles]]`,
 //! `[[environment]]`) by its `name` or its index (`obstacles.fence.size.2`). The path must
-//! lead to a table that exists; its last key may be one the file leaves at its default
-//! (`lidar.sees`), and a key the scenario format does not know is refused when the
-//! result is parsed. The changed file is then validated like any other, so a value out of
+//! lead to a table that exists, or to a section the file leaves at its defaults (a
+//! disturbance section, `[wind]`, `[noise]`, `[actuators]`, starts from its default
+//! table; a planner's `[planners.<name>]` from an empty one); its last key may be one the
+//! file leaves at its default (`lidar.sees`), and a key the scenario format does not know
+//! is refused when the result is parsed. The changed file is then validated like any other, so a value out of
 //! range is refused with the field's own message.
 
 use std::fmt;

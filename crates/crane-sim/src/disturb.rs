@@ -35,7 +35,7 @@ impl Wind {
             [0.0; 2]
         };
         Wind {
-            spec: spec.clone(),
+            spec: *spec,
             gust,
             rng,
         }
@@ -104,7 +104,7 @@ impl ObsNoise {
     /// The noise of the episode of `seed`.
     pub fn new(spec: &NoiseSpec, seed: u64) -> ObsNoise {
         ObsNoise {
-            spec: spec.clone(),
+            spec: *spec,
             rng: ChaCha8Rng::seed_from_u64(stream_seed(seed, Stream::Noise)),
         }
     }
@@ -131,7 +131,7 @@ impl ObsNoise {
     /// draws.
     pub fn observe(&mut self, state: &Observation, range: f32) -> Observation {
         let mut obs = state.clone();
-        let sp = self.spec.clone();
+        let sp = self.spec;
         let mut sw = state.swing;
         sw.x_rad += self.gauss(sp.swing_rad);
         sw.y_rad += self.gauss(sp.swing_rad);
