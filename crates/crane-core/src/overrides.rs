@@ -9,8 +9,8 @@
 //! disturbance section, `[wind]`, `[noise]`, `[actuators]`, starts from its default
 //! table; a planner's `[planners.<name>]` from an empty one); its last key may be one the
 //! file leaves at its default (`lidar.sees`), and a key the scenario format does not know
-//! is refused when the result is parsed. The changed file is then validated like any other, so a value out of
-//! range is refused with the field's own message.
+//! is refused when the result is parsed. The changed file is then validated like any
+//! other, so a value out of range is refused with the field's own message.
 
 use std::fmt;
 

@@ -202,7 +202,7 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     s.rms_swing_deg = (sum_sq / f64::from(s.steps.max(1))).sqrt();
     let mut decisions = s.steps;
     if opts.settle && env.continue_after_reach() {
-        let (p, steps, us) = settle(env, ctrl, (obs, state.clone()), opts, &mut s.trace);
+        let (p, steps, us) = settle(env, ctrl, (obs, state), opts, &mut s.trace);
         decisions += steps;
         act_total_us += us.0;
         s.act_us_max = s.act_us_max.max(us.1);
