@@ -1,10 +1,11 @@
 //! End-to-end test of `paper-table3` on the committed models: the table's columns, its
-//! four tasks and seven planners (five PPO models over their five training seeds each),
+//! four tasks and eight planners (six PPO models over their training seeds),
 //! and every number of `table3.csv`, `table3_seeds.csv` and the per-seed cells of
 //! `table3.md` recomputed from the `episodes.csv` the same run wrote (the mean over
 //! seeds from each seed's own episodes, the medians over all of them), the paper's
-//! numbers beside them, and the figures (two targets per task, so it stays quick). The check is also run on the committed results/paper/,
-//! and on tables broken on purpose, which it must refuse.
+//! numbers beside them, and the figures (two targets per task, so it stays quick). The
+//! check is also run on the committed results/paper/, and on tables broken on purpose,
+//! which it must refuse.
 
 use std::path::Path;
 use std::process::Command;
@@ -18,9 +19,10 @@ const TASKS: [&str; 4] = [
     "unloading_fence",
 ];
 
-const PLANNERS: [&str; 7] = [
+const PLANNERS: [&str; 8] = [
     "ppo-model1",
     "ppo-model2",
+    "ppo-model2lidar",
     "ppo-extended",
     "ppo-model1-pertask",
     "ppo-model2-pertask",
@@ -374,7 +376,7 @@ fn the_table_has_every_planner_and_task_and_agrees_with_its_episodes() {
             let paper = table.cell(row, "paper_success_rate");
             assert_eq!(
                 paper.is_empty(),
-                !(p == "ppo-model1" || p == "ppo-model2"),
+                !(p == "ppo-model1" || p == "ppo-model2" || p == "ppo-model2lidar"),
                 "{p} {t}: `{paper}`"
             );
         }
@@ -385,6 +387,13 @@ fn the_table_has_every_planner_and_task_and_agrees_with_its_episodes() {
         .find(|r| r[0] == "ppo-model2" && r[2] == "unloading_fence")
         .unwrap();
     assert_eq!(table.cell(paper, "paper_success_rate"), "0.47");
+    // Model #2 trained and run with the paper's lidar is compared with the paper's #2.
+    let lidar = table
+        .rows
+        .iter()
+        .find(|r| r[0] == "ppo-model2lidar" && r[2] == "loading_fence")
+        .unwrap();
+    assert_eq!(table.cell(lidar, "paper_success_rate"), "0.54");
 
     let episodes = Table::read(&out.join("episodes.csv"));
     let seeds = Table::read(&out.join("table3_seeds.csv"));
@@ -442,6 +451,7 @@ fn the_table_has_every_planner_and_task_and_agrees_with_its_episodes() {
     for label in [
         "#1, loading",
         "#2, loading",
+        "#2, paper lidar, loading",
         "extended, loading",
         "#1, unloading",
         "#2, unloading",

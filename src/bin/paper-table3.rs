@@ -22,8 +22,10 @@ use crane_bench::{BenchError, Registry};
     version,
     long_about = None,
     after_help = "Runs every training seed of PPO models #1, #2 and the extended one under \
-                  the paper's protocol (trained on loading, run on every task) and of #1 and \
-                  #2 per task, rrt-mpc and direct-mpc on the four evaluation tasks and \
+                  the paper's protocol (trained on loading, run on every task), of #2 trained \
+                  and run with the paper's lidar (rays hit everything: the tasks with \
+                  lidar.sees = everything), of #1 and #2 per task, and rrt-mpc and \
+                  direct-mpc on the four evaluation tasks and \
                   writes into --out: table3.csv (mean over seeds, interquartile mean, \
                   bootstrap interval), table3_seeds.csv (every seed), table3.md (beside the \
                   paper's numbers), episodes.csv and summary.csv of every run, meta.json, \

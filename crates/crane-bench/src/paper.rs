@@ -2,7 +2,8 @@
 //! four evaluation tasks (loading and unloading, without and with the fence), 100
 //! seeded targets each, for every training seed of the PPO models under both protocols
 //! (the paper's: models #1, #2 and the extended one trained on loading scenes only and
-//! run on every task; per task: #1 and #2 with one policy per task), `rrt-mpc` and
+//! run on every task, and #2 trained and run with the paper's lidar, whose rays hit
+//! everything; per task: #1 and #2 with one policy per task), `rrt-mpc` and
 //! `direct-mpc`.
 //!
 //! [`write_table3`] writes into [`TablePlan::out`] (`results/paper/` for
@@ -19,7 +20,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use crane_core::{Scenario, TaskKind};
+use crane_core::overrides::FieldSet;
+use crane_core::{LidarSees, Scenario, TaskKind};
 
 use crate::bench::{
     EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, commit, csv, pooled_by_model, preflight,
@@ -29,14 +31,17 @@ use crate::error::BenchError;
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
 use crate::output::{PendingFiles, git_revision, machine, num, versions};
 use crate::plots::{self, Band, Curve};
-use crate::registry::{PlannerEntry, Protocol, Registry, group_of, models_dir, run_dir_in};
+use crate::registry::{
+    PlannerEntry, Protocol, Registry, entry_lidar, group_of, models_dir, run_dir_in,
+};
 use crate::stats;
 
 /// The planners of the table, in row order: a PPO model's name stands for all its
 /// training seeds.
-pub const TABLE_PLANNERS: [&str; 7] = [
+pub const TABLE_PLANNERS: [&str; 8] = [
     "ppo-model1",
     "ppo-model2",
+    "ppo-model2lidar",
     "ppo-extended",
     "ppo-model1-pertask",
     "ppo-model2-pertask",
@@ -242,11 +247,21 @@ pub fn table3_seeds_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
         .map_err(|e| std::io::Error::other(e.to_string()))
 }
 
+/// The paper's model a row is compared with: its own name, or for `ppo-model2lidar`
+/// (model #2 trained and run with the paper's lidar) the paper's model #2.
+fn paper_model(planner: &str) -> &str {
+    if planner == "ppo-model2lidar" {
+        "ppo-model2"
+    } else {
+        planner
+    }
+}
+
 fn paper_value(planner: &str, task: &str) -> Option<f64> {
     let t = EVALUATION_SETS.iter().position(|x| *x == task)?;
     PAPER_TABLE3
         .iter()
-        .find(|(p, _)| *p == planner)
+        .find(|(p, _)| *p == paper_model(planner))
         .map(|(_, v)| v[t])
 }
 
@@ -421,7 +436,7 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
 /// the mean and the interquartile range at each logged step. The per-task protocol's
 /// loading policies are the paper protocol's, so its unloading recipes are added alone.
 fn curve_bands(models: &Path) -> Result<Vec<(Band, Band)>, BenchError> {
-    let runs: [(&str, Protocol, TaskKind, &str); 5] = [
+    let runs: [(&str, Protocol, TaskKind, &str); 6] = [
         (
             "model1",
             Protocol::Paper,
@@ -433,6 +448,12 @@ fn curve_bands(models: &Path) -> Result<Vec<(Band, Band)>, BenchError> {
             Protocol::Paper,
             TaskKind::Loading,
             "#2, loading scene (paper; per-task loading)",
+        ),
+        (
+            "model2lidar",
+            Protocol::Paper,
+            TaskKind::Loading,
+            "#2, paper lidar, loading scene (paper)",
         ),
         (
             "extended",
@@ -615,29 +636,41 @@ fn add_band_plots(
 /// Runs Table 3 with `registry`'s [`TABLE_PLANNERS`] (each must be registered, every
 /// seed of a PPO model able to run here and every planner buildable for every task,
 /// checked before any episode) and writes its files into `plan.out` (all or, on an
-/// error, none).
+/// error, none). The policies trained with the paper's lidar (`ppo-model2lidar`) run
+/// in a second batch on the same tasks and targets with `lidar.sees = "everything"`.
 pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport, BenchError> {
     let t0 = Instant::now();
     let names: Vec<String> = TABLE_PLANNERS.iter().map(|s| s.to_string()).collect();
-    let entries = registry.select(Some(&names))?;
+    let (lidar_entries, entries): (Vec<PlannerEntry>, Vec<PlannerEntry>) = registry
+        .select(Some(&names))?
+        .into_iter()
+        .partition(|e| entry_lidar(e.name) == Some(LidarSees::Everything));
+    let sees_everything = [FieldSet::new("lidar.sees", "everything".into())];
     let mut scenarios = Vec::new();
+    let mut lidar_scenarios = Vec::new();
     for t in EVALUATION_SETS {
         scenarios.push(Arc::new(Scenario::by_name(t)?));
+        lidar_scenarios.push(Arc::new(Scenario::resolve_with(t, &sees_everything)?));
     }
     preflight(&scenarios, &entries)?;
-    let (records, runs) = run_all(
-        &scenarios,
-        &entries,
-        &Sweep {
-            episodes: plan.episodes,
-            seed: None,
-            threads: plan.threads,
-            timings: plan.timings,
-            progress: plan.progress,
-            // The paper's criterion; the placement rate is reported beside it.
-            criterion: Criterion::Reach,
-        },
-    )?;
+    preflight(&lidar_scenarios, &lidar_entries)?;
+    let sweep = Sweep {
+        episodes: plan.episodes,
+        seed: None,
+        threads: plan.threads,
+        timings: plan.timings,
+        progress: plan.progress,
+        // The paper's criterion; the placement rate is reported beside it.
+        criterion: Criterion::Reach,
+    };
+    let (mut records, runs) = run_all(&scenarios, &entries, &sweep)?;
+    let mut lidar_runs = Runs::new();
+    if !lidar_entries.is_empty() {
+        let (more, r) = run_all(&lidar_scenarios, &lidar_entries, &sweep)?;
+        records.extend(more);
+        lidar_runs = r;
+    }
+    let entries: Vec<PlannerEntry> = entries.into_iter().chain(lidar_entries.clone()).collect();
     let wall_s = t0.elapsed().as_secs_f64();
     let summaries = Summary::all(&records);
     let tasks: Vec<String> = EVALUATION_SETS.iter().map(|s| s.to_string()).collect();
@@ -679,6 +712,10 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
             "seed": stats::BOOTSTRAP_SEED,
         },
         "scenarios": scenarios_meta(&runs, &entries)?,
+        "lidar_sees_everything": {
+            "planners": lidar_entries.iter().map(|e| e.name).collect::<Vec<_>>(),
+            "scenarios": scenarios_meta(&lidar_runs, &lidar_entries)?,
+        },
         "threads": plan.threads.get(),
         "wall_time_s": if plan.timings { wall_s } else { 0.0 },
         "machine": machine(),
@@ -768,13 +805,12 @@ fn add_figures(
     records: &[EpisodeRecord],
     summaries: &[Summary],
 ) -> Result<(), BenchError> {
-    let paper: Vec<(String, String, f64)> = PAPER_TABLE3
+    let paper: Vec<(String, String, f64)> = TABLE_PLANNERS
         .iter()
-        .flat_map(|(p, v)| {
+        .flat_map(|p| {
             EVALUATION_SETS
                 .iter()
-                .zip(v)
-                .map(|(t, x)| (p.to_string(), t.to_string(), *x))
+                .filter_map(|t| Some((p.to_string(), t.to_string(), paper_value(p, t)?)))
         })
         .collect();
     let title = "Success rate (reached): mean over seeds, 95 % stratified bootstrap interval";

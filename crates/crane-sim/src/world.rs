@@ -74,6 +74,9 @@ pub struct CraneWorld {
     pub link_m: f64,
     /// Extension-frame x of the tip (m).
     tip_local_x: f32,
+    /// Whether a physics step has run: rapier's broad phase, which the query pipeline
+    /// searches, is empty until then.
+    stepped: bool,
 }
 
 fn v3(v: DVec3) -> Vector {
@@ -287,6 +290,7 @@ impl CraneWorld {
             start_surface,
             link_m,
             tip_local_x,
+            stepped: false,
         }
     }
 
@@ -326,6 +330,7 @@ impl CraneWorld {
     /// Advances the physics by one step.
     pub fn step(&mut self) {
         self.world.step();
+        self.stepped = true;
     }
 
     /// The first contact of rope, hook or payload with anything, or of the crane's
@@ -438,11 +443,30 @@ impl CraneWorld {
             groups::LIDAR,
             InteractionTestMode::And,
         ));
-        let qp = self.world.query_pipeline_with_filter(filter);
         let o = v3(origin);
+        if self.stepped {
+            let qp = self.world.query_pipeline_with_filter(filter);
+            for d in dirs {
+                let ray = Ray::new(o, *d);
+                out.push(qp.cast_ray(&ray, range, true).map_or(range, |(_, t)| t));
+            }
+            return;
+        }
+        // Before the first step the broad phase holds nothing: cast against every
+        // collider the filter accepts, shape by shape (the same casts the pipeline makes).
+        let seen: Vec<&Collider> = self
+            .world
+            .colliders
+            .iter()
+            .filter(|(h, c)| filter.test(&self.world.bodies, *h, c))
+            .map(|(_, c)| c)
+            .collect();
         for d in dirs {
             let ray = Ray::new(o, *d);
-            let hit = qp.cast_ray(&ray, range, true).map_or(range, |(_, t)| t);
+            let hit = seen
+                .iter()
+                .filter_map(|c| c.shape().cast_ray(c.position(), &ray, range, true))
+                .fold(range, f32::min);
             out.push(hit);
         }
     }

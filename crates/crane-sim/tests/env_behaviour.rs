@@ -252,8 +252,9 @@ fn the_swing_limit_costs_p4_only_when_the_scenario_says_so() {
 
 /// With `[lidar] sees = "everything"` the rays also hit the truck under the resting
 /// column and the crane (as the paper's ray test does), never the hanging load; with the
-/// shipped `obstacles`, the obstacle-free scene gives no warning there (both after one
-/// control step of holding the tip).
+/// shipped `obstacles`, the obstacle-free scene gives no warning there. Both hold for the
+/// first observation (before any physics step, when rapier's broad phase is still empty)
+/// and after one control step of holding the tip, and the two readings agree.
 #[test]
 fn a_lidar_that_sees_everything_warns_over_the_truck() {
     let base = common::scenario("unloading_free");
@@ -262,13 +263,19 @@ fn a_lidar_that_sees_everything_warns_over_the_truck() {
     let observe = |s: crane_core::Scenario| {
         let task = crane_core::Task::sample(std::sync::Arc::new(s), 3);
         let mut e = crane_sim::Env::new(task, crane_sim::SimConfig::default()).expect("env");
-        let tip = e.observe().tip_pos;
-        e.step(Action::TipTarget(tip)).obs
+        let first = e.observe();
+        let tip = first.tip_pos;
+        (first, e.step(Action::TipTarget(tip)).obs)
     };
-    let obstacles = observe((*base).clone());
+    let (first, obstacles) = observe((*base).clone());
+    assert!(!first.warning, "{:?}", first.lidar_m);
     assert!(!obstacles.warning, "{:?}", obstacles.lidar_m);
-    let everything = observe(all);
+    let (first, everything) = observe(all);
+    assert!(first.warning, "first observation: {:?}", first.lidar_m);
     assert!(everything.warning);
+    for (a, b) in first.lidar_m.iter().zip(&everything.lidar_m) {
+        assert!((a - b).abs() < 0.02, "first {a} m, after a held step {b} m");
+    }
     // The down ray (the last) passes the payload and meets the bed under it: the hook
     // hangs above the payload, the bed's top 1.2 m above the ground.
     let down = f64::from(*everything.lidar_m.last().expect("rays"));
