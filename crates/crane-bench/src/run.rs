@@ -43,6 +43,15 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// What every episode of the harness records: the trace, the clearance and the
+/// placement window.
+pub const EPISODE_OPTIONS: RunOptions = RunOptions {
+    trace: true,
+    clearance: true,
+    settle: true,
+    swing_envelope_deg: None,
+};
+
 /// Runs one episode of a planner pair: plan (if any), then control.
 fn run_one(
     env: &mut Env,
@@ -50,12 +59,7 @@ fn run_one(
     task: Task,
     timings: bool,
 ) -> (EpisodeSummary, f64, Option<String>) {
-    let opts = RunOptions {
-        trace: true,
-        clearance: true,
-        settle: true,
-        swing_envelope_deg: None,
-    };
+    let opts = EPISODE_OPTIONS;
     let (plan, plan_ms) = match pair.planner.as_mut() {
         Some(planner) => {
             let t0 = Instant::now();
@@ -141,6 +145,31 @@ impl Worker<'_> {
             }
         }
     }
+}
+
+/// Episode `e` of `scenario` (the target every registered planner gets as its episode
+/// `e`) run by a controller that is not in the registry (a policy from Python, say),
+/// recorded under `name` as the harness records its planners' episodes. `env` is any
+/// environment of `scenario` (it is reset to the episode's task).
+pub fn controller_episode(
+    env: &mut Env,
+    ctrl: &mut dyn crane_core::Controller,
+    name: &str,
+    e: u32,
+    cfg: &RunConfig,
+) -> EpisodeRecord {
+    let scenario = Arc::clone(env.scenario());
+    let task = episode_task(&scenario, cfg.seed, e);
+    let bound = crane_core::transport_time_lower_bound(&task).time_s;
+    let ids = (scenario.name.as_str(), name, e, task.seed, task.target);
+    let mut s = run_task(env, ctrl, task, None, EPISODE_OPTIONS);
+    if !cfg.timings {
+        s.act_us_mean = 0.0;
+        s.act_us_max = 0.0;
+    }
+    let mut rec = EpisodeRecord::from_summary(ids, s, 0.0, cfg.criterion);
+    rec.time_lb_s = bound;
+    rec
 }
 
 /// Runs every entry on `cfg.episodes` targets of `scenario`; `progress` is called
