@@ -21,7 +21,7 @@ use crane_bench::output::{PendingFiles, episodes_csv, summary_csv};
 use crane_bench::run::{
     EPISODE_OPTIONS, RunConfig, controller_episode, episode_task, run_scenario,
 };
-use crane_bench::{BenchError, Criterion, EpisodeRecord, Registry, Summary};
+use crane_bench::{BenchError, Criterion, EpisodeRecord, RecordOutcome, Registry, Summary};
 use crane_core::{Action, Controller, ControllerStats, CtrlError, DVec3, Observation, Plan, Task};
 use numpy::{
     PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1,
@@ -34,7 +34,7 @@ use pyo3::types::PyDict;
 mod render;
 mod sub;
 
-use sub::{ArgError, OUTCOMES, SubEnv, outcome_code};
+use sub::{ArgError, SubEnv, outcome_code, outcome_labels};
 
 impl From<ArgError> for PyErr {
     fn from(e: ArgError) -> PyErr {
@@ -188,7 +188,10 @@ impl Sim {
         let step = self.sub.step(a, &mut self.obs);
         let info = PyDict::new(py);
         let code = outcome_code(step.terminated.as_ref(), step.truncated);
-        info.set_item("outcome", (code >= 0).then(|| OUTCOMES[code as usize]))?;
+        info.set_item(
+            "outcome",
+            (code >= 0).then(|| RecordOutcome::ALL[code as usize].label()),
+        )?;
         if let Some(crane_core::Outcome::Collision { with, by }) = &step.terminated {
             info.set_item("collision", (by.as_str(), with.as_str()))?;
         }
@@ -365,7 +368,7 @@ impl VecSim {
 
     /// Steps every environment with its row of `actions` (`(n, 3)` float64, boom-tip
     /// increments in m) and writes observations, rewards, terminations, truncations and
-    /// outcome codes (`OUTCOMES`, -1 while running) into the arrays given.
+    /// outcome codes (indices into `OUTCOMES`, -1 while running) into the arrays given.
     ///
     /// Without `final_obs` (gymnasium's next-step autoreset), an environment whose
     /// episode ended at the previous step is reset instead, its action ignored: reward
@@ -748,7 +751,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_bench, m)?)?;
     m.add_function(wrap_pyfunction!(planner_actions, m)?)?;
     m.add_function(wrap_pyfunction!(rust_steps_per_s, m)?)?;
-    m.add("OUTCOMES", OUTCOMES.to_vec())?;
+    m.add("OUTCOMES", outcome_labels())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use crane_bench::RecordOutcome;
 use crane_core::overrides::FieldSet;
 use crane_core::{Action, DVec3, Observation, Outcome, Scenario, Task};
 use crane_ppo::ObsLayout;
@@ -10,27 +11,23 @@ use crane_sim::{Env, SimConfig, Step};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// The outcome labels, by the code [`outcome_code`] gives (`-1`: the episode runs).
-pub const OUTCOMES: [&str; 7] = [
-    "reached",
-    "collision",
-    "swing_limit",
-    "timeout",
-    "unreachable",
-    "plan_failed",
-    "sim_diverged",
-];
+/// The outcome labels, by the code [`outcome_code`] gives (`-1`: the episode runs): the
+/// harness's outcome kinds, as `episodes.csv` writes them.
+pub fn outcome_labels() -> Vec<&'static str> {
+    RecordOutcome::ALL.iter().map(|o| o.label()).collect()
+}
 
-/// The code of `outcome` in [`OUTCOMES`]; a truncated episode is a timeout.
+/// The code of `outcome` in [`outcome_labels`]; a truncated episode is a timeout.
 pub fn outcome_code(outcome: Option<&Outcome>, truncated: bool) -> i8 {
-    match outcome {
-        None if truncated => 3,
-        None => -1,
-        Some(o) => OUTCOMES
-            .iter()
-            .position(|l| *l == o.label())
-            .map_or(-1, |i| i as i8),
-    }
+    let kind = match outcome {
+        Some(o) => RecordOutcome::of(o),
+        None if truncated => RecordOutcome::Timeout,
+        None => return -1,
+    };
+    RecordOutcome::ALL
+        .iter()
+        .position(|k| *k == kind)
+        .map_or(-1, |i| i as i8)
 }
 
 /// A bad argument from Python, with the message the exception carries.
