@@ -239,8 +239,14 @@ fn five_episodes_write_tidy_csv_and_plots() {
             _ => {}
         }
     }
-    // success, time, max_swing, swing trace, paths top and side: PNG + SVG each.
-    assert_eq!(plots, 12);
+    // success, time, max_swing, swing trace, paths top, side and 3D: PNG + SVG each.
+    assert_eq!(plots, 14);
+    for ext in ["png", "svg"] {
+        assert!(
+            out.join(format!("paths_unloading_fence_3d.{ext}"))
+                .is_file()
+        );
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 

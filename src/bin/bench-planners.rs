@@ -13,7 +13,9 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use crane_bench::bench::{ALL_SETS, BenchPlan, EVALUATION_SETS, Request, merge, run_benchmark};
+use crane_bench::replay::{ReplaySelection, write_replay};
 use crane_bench::shard::Shard;
+use crane_bench::trace::Traces;
 use crane_bench::{BenchError, Criterion, Registry, Summary};
 use crane_core::{FieldSet, Scenario};
 
@@ -29,7 +31,8 @@ use crane_core::{FieldSet, Scenario};
                   summary.csv (one row per scenario and planner), meta.json (revision, \
                   versions, seeds, each planner's resolved configuration, machine) and the \
                   plots as PNG and SVG; with --sweep also sweep.csv and the sweep's plots; \
-                  with --shard the shard's part and records.bin, for `bench-planners merge`.\n\
+                  with --shard the shard's part and records.bin, for `bench-planners merge`; \
+                  with --traces the episodes' traces under traces/, for `bench-planners replay`.\n\
                   Exit status: 0 done; 1 a run or a write failed; 2 bad input (nothing run, \
                   nothing written)."
 )]
@@ -55,6 +58,27 @@ enum Command {
         /// Threads for rebuilding the planners' records [default: the number of cores].
         #[arg(long)]
         threads: Option<usize>,
+    },
+    /// Write one self-contained HTML page (three.js inside, no network needed) that
+    /// plays the episodes a run traced (`--traces`) in 3D: crane, rope, hook, column,
+    /// obstacles and target, with play, pause, scrub and speed, the swing angle under
+    /// the view, the planners traced on the same target to switch between, and the
+    /// collisions marked where they touched.
+    Replay {
+        /// The run's output directory (the one holding traces/).
+        dir: PathBuf,
+        /// Comma-separated episode numbers to include [default: every traced one].
+        #[arg(long, value_delimiter = ',')]
+        episodes: Option<Vec<u32>>,
+        /// Comma-separated planner names to include [default: every traced one].
+        #[arg(long, value_delimiter = ',')]
+        planners: Option<Vec<String>>,
+        /// Comma-separated scenario names to include [default: every traced one].
+        #[arg(long, value_delimiter = ',')]
+        scenario: Option<Vec<String>>,
+        /// The page to write [default: DIR/replay.html].
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -104,6 +128,13 @@ struct Args {
     /// Worker threads [default: the number of cores].
     #[arg(long)]
     threads: Option<usize>,
+    /// Write the traces of `all` episodes, of the `failures` (not successes under
+    /// --success) or of the first N episodes of every planner (the same targets for
+    /// each) under OUT/traces/: a CSV per episode at the control rate, the planned
+    /// path, an index and each scene's geometry, for `bench-planners replay`
+    /// [default: none].
+    #[arg(long, value_name = "all|failures|N", value_parser = parse_traces)]
+    traces: Option<Traces>,
     /// No progress bars and no summary table.
     #[arg(long)]
     quiet: bool,
@@ -127,6 +158,10 @@ struct Args {
 }
 
 fn parse_criterion(s: &str) -> Result<Criterion, String> {
+    s.parse()
+}
+
+fn parse_traces(s: &str) -> Result<Traces, String> {
     s.parse()
 }
 
@@ -159,6 +194,14 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
             (PathBuf::new(), threads, !args.quiet, shard),
         )
         .map_err(|e| e.to_string())?;
+    let traces = args.traces.unwrap_or_default();
+    if traces.is_on() && !plan.shard.is_whole() {
+        return Err(
+            "--traces: a shard writes no traces (`merge` joins tables, not traces); trace a run without --shard"
+                .into(),
+        );
+    }
+    let plan = BenchPlan { traces, ..plan };
     let out = args.out.clone().unwrap_or_else(|| default_out(args, &plan));
     if out.exists() && !out.is_dir() {
         return Err(format!(
@@ -302,6 +345,41 @@ fn main() -> ExitCode {
             Err(
                 e @ (BenchError::Write { .. } | BenchError::Csv { .. } | BenchError::Plot { .. }),
             ) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
+    if let Some(Command::Replay {
+        dir,
+        episodes,
+        planners,
+        scenario,
+        out,
+    }) = &cli.command
+    {
+        let sel = ReplaySelection {
+            episodes: episodes.clone(),
+            planners: planners.clone(),
+            scenarios: scenario.clone(),
+        };
+        let out = out.clone().unwrap_or_else(|| dir.join("replay.html"));
+        return match write_replay(dir, &sel, &out) {
+            Ok(r) => {
+                println!(
+                    "wrote {} ({:.2} MB): {} episodes of {} planners",
+                    r.path.display(),
+                    r.bytes as f64 / 1e6,
+                    r.episodes,
+                    r.planners
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e @ BenchError::Write { .. }) => {
                 eprintln!("error: {e}");
                 ExitCode::FAILURE
             }

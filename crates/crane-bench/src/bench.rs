@@ -20,6 +20,7 @@ use crate::registry::{PlannerEntry, Registry};
 use crate::run::{RunConfig, run_scenario_jobs};
 use crate::shard::Shard;
 use crate::sweep::{Axis, Cell, Grid};
+use crate::trace::Traces;
 use serde::{Deserialize, Serialize};
 
 /// The evaluation sets that [`ALL_SETS`] stands for (the paper's Table 3 tasks).
@@ -89,6 +90,9 @@ pub struct BenchPlan {
     pub request: Option<Request>,
     /// The scene family whose drawn scenes the scenarios are (`--scenario family:FILE`).
     pub family: Option<FamilyRun>,
+    /// Which episodes' traces are written to `traces/` ([`crate::trace`]); a shard
+    /// writes none.
+    pub traces: Traces,
 }
 
 /// A scene family in a plan: its name and description (its scenes are the plan's
@@ -233,6 +237,7 @@ impl Request {
             shard,
             request: Some(request),
             family,
+            traces: Traces::Off,
         })
     }
 }
@@ -286,6 +291,12 @@ pub fn preflight(scenarios: &[Arc<Scenario>], planners: &[PlannerEntry]) -> Resu
 /// for [`merge`].
 pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
     preflight(&plan.scenarios, &plan.planners)?;
+    if !plan.shard.is_whole() && plan.traces.is_on() {
+        return Err(BenchError::Request {
+            what: "--traces".into(),
+            problem: "a shard writes no traces (`merge` joins tables, not traces): trace a run without --shard".into(),
+        });
+    }
     if !plan.shard.is_whole() && plan.request.is_none() {
         return Err(BenchError::Request {
             what: "--shard".into(),
@@ -303,6 +314,7 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
             timings: plan.timings,
             progress: plan.progress,
             criterion: plan.criterion,
+            traces: plan.traces,
         },
         plan.shard,
     )?;
@@ -315,16 +327,31 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
 /// read.
 fn write_run(
     plan: &BenchPlan,
-    records: Vec<EpisodeRecord>,
+    mut records: Vec<EpisodeRecord>,
     runs: &Runs,
     wall_s: f64,
     merged: Option<&[PathBuf]>,
 ) -> Result<BenchReport, BenchError> {
+    let mut traced = Vec::new();
+    for r in &mut records {
+        if let Some(t) = r.full.take() {
+            traced.push((r.clone(), *t));
+        }
+    }
     let summaries = Summary::all(&records);
     let pooled = pooled_by_model(&records);
     let mut files = PendingFiles::default();
     let out = &plan.out;
     add_tables(&mut files, out, &records, &summaries)?;
+    if plan.traces.is_on() {
+        let shown: Vec<Arc<Scenario>> = plan
+            .scenarios
+            .iter()
+            .filter(|s| traced.iter().any(|(r, _)| r.scenario == s.name))
+            .cloned()
+            .collect();
+        crate::trace::add_traces(&mut files, out, &traced, &shown)?;
+    }
     let whole = plan.shard.is_whole();
     if let Some(sw) = &plan.sweep {
         crate::sweep::add_sweep_outputs(
@@ -384,6 +411,13 @@ fn write_run(
         )?;
     }
     let written = commit(files, out)?;
+    if plan.traces.is_on() {
+        // What an earlier run traced and this one did not would not match the index.
+        crate::trace::prune(out, &written).map_err(|source| BenchError::Write {
+            dir: out.join("traces"),
+            source,
+        })?;
+    }
     // A family's printed table is over all its scenes.
     let pooled = match &plan.family {
         Some(f) => pooled
@@ -653,6 +687,7 @@ pub fn merge(
                     threads: plan.threads.get(),
                     timings: plan.timings,
                     criterion: plan.criterion,
+                    traces: Traces::Off,
                 },
             )
         })
@@ -732,6 +767,8 @@ pub(crate) struct Sweep {
     pub progress: bool,
     /// Which episodes count as successes.
     pub criterion: Criterion,
+    /// Which episodes' full traces are kept.
+    pub traces: Traces,
 }
 
 /// Each scenario of a run with the configuration it ran under.
@@ -763,6 +800,7 @@ pub(crate) fn run_shard(
             threads: sweep.threads.get(),
             timings: sweep.timings,
             criterion: sweep.criterion,
+            traces: sweep.traces,
         })
         .collect();
     let jobs: Vec<usize> = cfgs
@@ -915,6 +953,13 @@ pub(crate) fn add_plots(
                 &|a| plots::paths(a, s, &mine, view),
             )?);
         }
+        add(plots::render(
+            out,
+            &format!("paths_{}_3d", s.name),
+            (1000, 900),
+            &|a| crate::plots3d::paths_3d(a, s, &mine),
+            &|a| crate::plots3d::paths_3d(a, s, &mine),
+        )?);
     }
     Ok(())
 }

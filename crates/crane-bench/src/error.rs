@@ -122,6 +122,14 @@ pub enum BenchError {
         /// What is wrong with it.
         problem: String,
     },
+    /// Traces that cannot be read into a replay page.
+    #[error("{}: {problem}", path.display())]
+    Replay {
+        /// The file or directory at fault.
+        path: PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// Shard directories that cannot be merged into one run.
     #[error("cannot merge: {problem}")]
     Merge {

@@ -31,11 +31,14 @@ pub mod metrics;
 pub mod output;
 pub mod paper;
 pub mod plots;
+pub mod plots3d;
 pub mod registry;
+pub mod replay;
 pub mod run;
 pub mod shard;
 pub mod stats;
 pub mod sweep;
+pub mod trace;
 
 pub use bench::{BenchPlan, BenchReport, run_benchmark};
 pub use error::{BenchError, BuildError, Unavailable};

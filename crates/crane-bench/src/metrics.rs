@@ -158,6 +158,9 @@ pub struct EpisodeRecord {
     pub envelope_exceeded_steps: Option<u32>,
     /// The episode's trace at `f32` precision, kept for plots (not written to the CSV).
     pub trace: Vec<crane_sim::TraceSample>,
+    /// The full trace, for the episodes a run traces (`--traces`); taken out and
+    /// written to `traces/` with the rest of the run's files.
+    pub full: Option<Box<crate::trace::EpisodeTrace>>,
 }
 
 /// Which episodes count as successes in the rates, the plots and the time and swing
@@ -297,6 +300,7 @@ impl EpisodeRecord {
             // Kept at f32 precision, as shards store them (crate::shard), so that merged
             // shards draw the plots of the whole run.
             trace: s.trace.into_iter().map(crate::shard::at_f32).collect(),
+            full: None,
         }
     }
 

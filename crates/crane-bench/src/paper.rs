@@ -662,6 +662,7 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
         progress: plan.progress,
         // The paper's criterion; the placement rate is reported beside it.
         criterion: Criterion::Reach,
+        traces: crate::trace::Traces::Off,
     };
     let (mut records, runs) = run_all(&scenarios, &entries, &sweep)?;
     let mut lidar_runs = Runs::new();

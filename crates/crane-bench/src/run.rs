@@ -12,6 +12,7 @@ use crane_sim::{Env, EpisodeSummary, RunOptions, SimConfig, run_task};
 use crate::error::BuildError;
 use crate::metrics::EpisodeRecord;
 use crate::registry::{PlannerEntry, PlannerPair};
+use crate::trace::{EpisodeTrace, Traces};
 
 /// How to run a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,6 +27,8 @@ pub struct RunConfig {
     pub timings: bool,
     /// Which episodes count as successes.
     pub criterion: crate::metrics::Criterion,
+    /// Which episodes keep their full trace ([`EpisodeRecord::full`]).
+    pub traces: Traces,
 }
 
 /// The target of episode `e`: the same for every planner.
@@ -47,19 +50,24 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 /// placement window.
 pub const EPISODE_OPTIONS: RunOptions = RunOptions {
     trace: true,
+    rows: false,
     clearance: true,
     settle: true,
     swing_envelope_deg: None,
 };
 
-/// Runs one episode of a planner pair: plan (if any), then control.
+/// Runs one episode of a planner pair: plan (if any), then control; with `rows`, the
+/// full trace is taken out of the summary.
 fn run_one(
     env: &mut Env,
     pair: &mut PlannerPair,
     task: Task,
-    timings: bool,
-) -> (EpisodeSummary, f64, Option<String>) {
-    let opts = EPISODE_OPTIONS;
+    (timings, rows): (bool, bool),
+) -> (EpisodeSummary, f64, Option<String>, Option<EpisodeTrace>) {
+    let opts = RunOptions {
+        rows,
+        ..EPISODE_OPTIONS
+    };
     let (plan, plan_ms) = match pair.planner.as_mut() {
         Some(planner) => {
             let t0 = Instant::now();
@@ -73,7 +81,8 @@ fn run_one(
                         (task.scenario.payload.start - task.target).length(),
                     );
                     let detail = format!("plan failed: {why}");
-                    return (summary, if timings { ms } else { 0.0 }, Some(detail));
+                    let ms = if timings { ms } else { 0.0 };
+                    return (summary, ms, Some(detail), None);
                 }
             }
         }
@@ -84,7 +93,8 @@ fn run_one(
         s.act_us_mean = 0.0;
         s.act_us_max = 0.0;
     }
-    (s, if timings { plan_ms } else { 0.0 }, None)
+    let full = rows.then(|| EpisodeTrace::take(&mut s, plan.as_ref()));
+    (s, if timings { plan_ms } else { 0.0 }, None, full)
 }
 
 /// Per-thread state: an env and the planners built for this scenario.
@@ -128,12 +138,16 @@ impl Worker<'_> {
                 Err(e) => return EpisodeRecord::error(ids, e.to_string()),
             },
         };
-        let result = catch_unwind(AssertUnwindSafe(|| run_one(env, pair, task, cfg.timings)));
+        let modes = (cfg.timings, cfg.traces.is_on());
+        let result = catch_unwind(AssertUnwindSafe(|| run_one(env, pair, task, modes)));
         match result {
-            Ok((summary, plan_ms, why)) => {
+            Ok((summary, plan_ms, why, full)) => {
                 let mut r = EpisodeRecord::from_summary(ids, summary, plan_ms, cfg.criterion);
                 if let Some(why) = why {
                     r.detail = why;
+                }
+                if cfg.traces.keeps(e, r.success()) {
+                    r.full = full.map(Box::new);
                 }
                 r
             }

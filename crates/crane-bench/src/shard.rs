@@ -279,6 +279,7 @@ fn read_one(r: &mut Reader<'_>) -> Result<EpisodeRecord, String> {
         fallbacks,
         envelope_exceeded_steps: some.then_some(count),
         trace,
+        full: None,
     })
 }
 

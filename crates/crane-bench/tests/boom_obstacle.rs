@@ -61,6 +61,7 @@ fn the_direct_lift_hits_the_beam_with_its_boom_and_rrt_star_plans_around_it() {
         threads: 2,
         timings: false,
         criterion: Criterion::Reach,
+        traces: crane_bench::trace::Traces::Off,
     };
     for r in run_scenario(&s, &entries, &cfg, &|_| {}) {
         let what = format!(

@@ -21,6 +21,7 @@ fn the_zvd_shaper_swings_less_than_the_same_tracker_unshaped() {
         threads: 2,
         timings: false,
         criterion: Criterion::Place,
+        traces: crane_bench::trace::Traces::Off,
     };
     let records = run_scenario(&s, &entries, &cfg, &|_| {});
     let (track, zvd) = records.split_at(3);

@@ -58,6 +58,7 @@ fn meta_json_holds_the_configs_the_scenario_builds() {
         shard: crane_bench::shard::Shard::WHOLE,
         request: None,
         family: None,
+        traces: crane_bench::trace::Traces::Off,
     };
     run_benchmark(&plan).expect("run");
     let meta: serde_json::Value =

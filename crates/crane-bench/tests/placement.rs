@@ -84,6 +84,7 @@ fn a_payload_held_at_the_target_is_placed_and_one_pulled_away_is_not() {
             threads: 2,
             timings: false,
             criterion,
+            traces: crane_bench::trace::Traces::Off,
         };
         let records = run_scenario(&s, &[direct, puller], &cfg, &|_| {});
         for r in &records {

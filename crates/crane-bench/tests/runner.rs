@@ -112,6 +112,7 @@ fn cfg(threads: usize) -> RunConfig {
         threads,
         timings: false,
         criterion: crane_bench::Criterion::Reach,
+        traces: crane_bench::trace::Traces::Off,
     }
 }
 
@@ -188,6 +189,7 @@ fn a_panicking_planner_shows_as_error_in_the_csv_and_the_run_completes() {
         shard: crane_bench::shard::Shard::WHOLE,
         request: None,
         family: None,
+        traces: crane_bench::trace::Traces::Off,
     };
     let report = run_benchmark(&plan).expect("run");
     assert_eq!(report.written.len(), 3, "{:?}", report.written);

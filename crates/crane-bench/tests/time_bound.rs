@@ -21,6 +21,7 @@ fn no_successful_episode_is_faster_than_its_bound() {
             threads: 2,
             timings: false,
             criterion: crane_bench::Criterion::Reach,
+            traces: crane_bench::trace::Traces::Off,
         };
         for r in run_scenario(&s, &entries, &cfg, &|_| {}) {
             assert!(

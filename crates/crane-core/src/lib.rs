@@ -28,7 +28,7 @@ pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task}
 pub use error::{CraneError, ScenarioError};
 pub use family::{Family, FamilyError};
 pub use geometry::{SceneItem, SceneKind, StaticScene};
-pub use glamx::DVec3;
+pub use glamx::{DQuat, DVec3};
 pub use overrides::FieldSet;
 pub use planning::{Budget, Controller, ControllerStats, CtrlError, PathPlanner, Plan, PlanError};
 pub use scenario::{

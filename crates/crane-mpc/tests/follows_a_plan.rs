@@ -43,6 +43,7 @@ fn both_controllers_follow_a_given_plan_to_the_target() {
     let mut env = Env::new(task.clone(), SimConfig::default()).expect("env");
     let opts = RunOptions {
         trace: true,
+        rows: false,
         clearance: false,
         settle: false,
         swing_envelope_deg: None,

@@ -588,6 +588,7 @@ fn run_bench(
             .max(1),
         timings: true,
         criterion,
+        traces: crane_bench::trace::Traces::Off,
     };
     let mut records: Vec<EpisodeRecord> = Vec::new();
     if let Some(names) = planners.filter(|v| !v.is_empty()) {

@@ -103,6 +103,8 @@ pub struct Env {
     /// After [`Env::continue_after_reach`]: reaching no longer ends the episode, nor does
     /// the step budget.
     settling: bool,
+    /// Where the collision that ended the episode touched (world, m).
+    contact_point: Option<DVec3>,
 }
 
 impl Env {
@@ -135,6 +137,7 @@ impl Env {
             wind: None,
             noise: None,
             settling: false,
+            contact_point: None,
         };
         env.start(task, &q);
         Ok(env)
@@ -186,6 +189,7 @@ impl Env {
         self.tip_vel = DVec3::ZERO;
         self.done = None;
         self.settling = false;
+        self.contact_point = None;
         self.measure();
     }
 
@@ -283,11 +287,12 @@ impl Env {
             }
             let payload_z = self.world.pos(self.world.payload).z;
             self.lifted |= payload_z > s.payload.start.z + LIFT_OFF_M;
-            if let Some((with, by)) = self.world.first_contact(!self.lifted) {
+            if let Some(c) = self.world.first_contact(!self.lifted) {
                 outcome = Some(Outcome::Collision {
-                    with: with.to_string(),
-                    by: by.to_string(),
+                    with: c.with.to_string(),
+                    by: c.by.to_string(),
                 });
+                self.contact_point = Some(c.point);
                 break;
             }
             let swing = self.swing();
@@ -347,6 +352,17 @@ impl Env {
     fn swing(&self) -> SwingState {
         let w = &self.world;
         SwingState::from_rope(w.tip(), self.tip_vel, w.pos(w.hook), w.vel(w.hook))
+    }
+
+    /// Where the collision that ended the episode touched, on the part that touched
+    /// (world, m); `None` while no collision has ended it.
+    pub fn contact_point(&self) -> Option<DVec3> {
+        self.contact_point
+    }
+
+    /// The payload body's orientation: the column's axis is its local x.
+    pub fn payload_rotation(&self) -> crane_core::DQuat {
+        self.world.rot(self.world.payload)
     }
 
     /// The observation of the current state a planner gets: the true state with the

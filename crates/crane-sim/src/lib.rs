@@ -58,8 +58,10 @@ mod runner;
 mod world;
 
 pub use env::{Env, SimError, Step, StepInfo};
-pub use runner::{EpisodeSummary, Placement, RunOptions, TraceSample, run_episode, run_task};
-pub use world::{CraneWorld, LoadPart};
+pub use runner::{
+    EpisodeSummary, Placement, RunOptions, TraceRow, TraceSample, run_episode, run_task,
+};
+pub use world::{Contact, CraneWorld, LoadPart};
 
 /// Physics settings of the simulation (not part of the task: they do not change what
 /// is simulated, only how accurately and how fast).

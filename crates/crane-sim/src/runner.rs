@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use crane_core::{Controller, DVec3, Outcome, Plan, SceneItem};
+use crane_core::{Controller, DQuat, DVec3, JointPos, Outcome, Plan, SceneItem};
 
 use crate::env::Env;
 
@@ -28,6 +28,57 @@ impl TraceSample {
             payload: obs.payload_pos,
             tip: obs.tip_pos,
             swing_deg: obs.swing.angle_rad.to_degrees(),
+        }
+    }
+}
+
+/// One control step of an episode in full: what a replay of the lift, or an analysis
+/// of it, needs (the true state, as [`TraceSample`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow {
+    /// Time since reset (s).
+    pub time_s: f64,
+    /// Control steps since reset.
+    pub step: u32,
+    /// Joint positions.
+    pub joints: JointPos,
+    /// Boom tip (m).
+    pub tip: DVec3,
+    /// Hook (m).
+    pub hook: DVec3,
+    /// Payload centre (m).
+    pub payload: DVec3,
+    /// Payload body orientation (the column's axis is its local x).
+    pub payload_rot: DQuat,
+    /// Swing angle from the vertical (deg).
+    pub swing_deg: f64,
+    /// Swing components in the x-z and y-z planes (deg).
+    pub swing_xy_deg: [f64; 2],
+    /// The lidar's collision warning.
+    pub warning: bool,
+    /// Distance from the payload centre to the target (m).
+    pub distance_m: f64,
+    /// In the placement window after the first reach.
+    pub settling: bool,
+}
+
+impl TraceRow {
+    /// The row of `env`'s current true state.
+    pub fn of(env: &Env, settling: bool) -> TraceRow {
+        let s = env.state();
+        TraceRow {
+            time_s: s.time_s,
+            step: s.step,
+            joints: s.joints,
+            tip: s.tip_pos,
+            hook: s.hook_pos,
+            payload: s.payload_pos,
+            payload_rot: env.payload_rotation(),
+            swing_deg: s.swing.angle_rad.to_degrees(),
+            swing_xy_deg: [s.swing.x_rad.to_degrees(), s.swing.y_rad.to_degrees()],
+            warning: s.warning,
+            distance_m: s.distance_m,
+            settling,
         }
     }
 }
@@ -93,6 +144,11 @@ pub struct EpisodeSummary {
     pub envelope_exceeded_steps: Option<u32>,
     /// The trace, when asked for.
     pub trace: Vec<TraceSample>,
+    /// The full trace ([`RunOptions::rows`]): a row per control step from the reset to
+    /// the end, the placement window included.
+    pub rows: Vec<TraceRow>,
+    /// Where the collision that ended the episode touched (world, m).
+    pub contact_point: Option<DVec3>,
 }
 
 impl EpisodeSummary {
@@ -114,6 +170,8 @@ impl EpisodeSummary {
             envelope_exceeded_steps: None,
             placement: None,
             trace: Vec::new(),
+            rows: Vec::new(),
+            contact_point: None,
         }
     }
 }
@@ -123,6 +181,8 @@ impl EpisodeSummary {
 pub struct RunOptions {
     /// Record a [`TraceSample`] every control step.
     pub trace: bool,
+    /// Record a [`TraceRow`] every control step.
+    pub rows: bool,
     /// Measure the payload's clearance to obstacles every control step.
     pub clearance: bool,
     /// After reaching the target, go on for the scenario's placement window
@@ -154,6 +214,9 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     loop {
         if opts.trace {
             s.trace.push(TraceSample::of(&state));
+        }
+        if opts.rows {
+            s.rows.push(TraceRow::of(env, false));
         }
         if opts.clearance {
             let pose = scenario
@@ -202,16 +265,22 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     s.rms_swing_deg = (sum_sq / f64::from(s.steps.max(1))).sqrt();
     let mut decisions = s.steps;
     if opts.settle && env.continue_after_reach() {
-        let (p, steps, us) = settle(env, ctrl, (obs, state), opts, &mut s.trace);
+        let (p, steps, us) = settle(env, ctrl, (obs, state), opts, (&mut s.trace, &mut s.rows));
         decisions += steps;
         act_total_us += us.0;
         s.act_us_max = s.act_us_max.max(us.1);
         s.residual_swing_deg = p.residual_swing_deg;
         s.final_error_m = p.error_m;
         s.placement = Some(p);
-    } else if opts.trace {
-        s.trace.push(TraceSample::of(&state));
+    } else {
+        if opts.trace {
+            s.trace.push(TraceSample::of(&state));
+        }
+        if opts.rows {
+            s.rows.push(TraceRow::of(env, false));
+        }
     }
+    s.contact_point = env.contact_point();
     s.act_us_mean = act_total_us / f64::from(decisions.max(1));
     s.fallbacks = ctrl.stats().fallbacks;
     s
@@ -226,7 +295,7 @@ fn settle(
     ctrl: &mut dyn Controller,
     (mut obs, mut state): (crane_core::Observation, crane_core::Observation),
     opts: RunOptions,
-    trace: &mut Vec<TraceSample>,
+    (trace, rows): (&mut Vec<TraceSample>, &mut Vec<TraceRow>),
 ) -> (Placement, u32, (f64, f64)) {
     let spec = env.scenario().success;
     let period = env.scenario().limits.control_period_s;
@@ -251,9 +320,12 @@ fn settle(
     let (mut total_us, mut max_us) = (0.0, 0.0f64);
     let mut ended_by = None;
     let mut taken = 0;
-    for _ in 0..steps {
+    for k in 0..steps {
         if opts.trace {
             trace.push(TraceSample::of(&state));
+        }
+        if opts.rows {
+            rows.push(TraceRow::of(env, k > 0));
         }
         let t0 = Instant::now();
         let action = ctrl.act(&obs);
@@ -277,6 +349,9 @@ fn settle(
     }
     if opts.trace {
         trace.push(TraceSample::of(&state));
+    }
+    if opts.rows {
+        rows.push(TraceRow::of(env, true));
     }
     let placed = ended_by.is_none() && since.is_some();
     let p = Placement {

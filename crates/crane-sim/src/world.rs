@@ -47,6 +47,17 @@ impl LoadPart {
     }
 }
 
+/// A contact that ends an episode ([`CraneWorld::first_contact`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact<'a> {
+    /// Name of what was touched (`fence`, `ground`, ...).
+    pub with: &'a str,
+    /// The part that touched it (`rope`, `hook`, `payload` or a crane link).
+    pub by: &'a str,
+    /// The deepest contact point, on the part's surface (world, m).
+    pub point: DVec3,
+}
+
 /// The rapier world of one episode and the handles of its parts.
 pub struct CraneWorld {
     /// Sets and pipeline (public for inspection and tests).
@@ -337,48 +348,62 @@ impl CraneWorld {
     /// structure with an obstacle or the environment: `(what was touched, the part that
     /// touched it)`. Contacts with the start surface are ignored while `allow_start` is
     /// set.
-    pub fn first_contact(&self, allow_start: bool) -> Option<(&str, &str)> {
+    pub fn first_contact(&self, allow_start: bool) -> Option<Contact<'_>> {
         let name = |id: u128| {
             self.names
                 .get(id as usize)
                 .map_or("unknown", |s| s.as_str())
         };
         for (c, part) in &self.load_colliders {
-            if let Some(id) = self.touching(*c, |id| !(allow_start && id == self.start_surface)) {
-                return Some((name(id), part.name()));
+            if let Some((id, point)) =
+                self.touching(*c, |id| !(allow_start && id == self.start_surface))
+            {
+                return Some(Contact {
+                    with: name(id),
+                    by: part.name(),
+                    point,
+                });
             }
         }
         for (c, link) in &self.crane_colliders {
             // Contacts with the load are the load's, found above.
-            if let Some(id) = self.touching(*c, |_| true) {
-                return Some((name(id), link.as_str()));
+            if let Some((id, point)) = self.touching(*c, |_| true) {
+                return Some(Contact {
+                    with: name(id),
+                    by: link.as_str(),
+                    point,
+                });
             }
         }
         None
     }
 
-    /// The `user_data` of a collider in contact with `c` that `keep` accepts.
-    fn touching(&self, c: ColliderHandle, keep: impl Fn(u128) -> bool) -> Option<u128> {
+    /// The `user_data` of a collider in contact with `c` that `keep` accepts, and the
+    /// deepest contact point on `c` (world, m).
+    fn touching(&self, c: ColliderHandle, keep: impl Fn(u128) -> bool) -> Option<(u128, DVec3)> {
         for pair in self.world.contact_pairs_with(c) {
             if !pair.has_any_active_contact() {
                 continue;
             }
-            let touching = pair
-                .find_deepest_contact()
-                .is_some_and(|(_, contact)| contact.dist <= 0.0);
-            if !touching {
+            let Some((_, contact)) = pair.find_deepest_contact() else {
+                continue;
+            };
+            if contact.dist > 0.0 {
                 continue;
             }
-            let other = if pair.collider1 == c {
-                pair.collider2
+            let (other, on_c) = if pair.collider1 == c {
+                (pair.collider2, contact.local_p1)
             } else {
-                pair.collider1
+                (pair.collider1, contact.local_p2)
             };
-            let Some(col) = self.world.colliders.get(other) else {
+            let (Some(col), Some(mine)) =
+                (self.world.colliders.get(other), self.world.colliders.get(c))
+            else {
                 continue;
             };
             if keep(col.user_data) {
-                return Some(col.user_data);
+                let point = mine.position().transform_point(on_c).as_dvec3();
+                return Some((col.user_data, point));
             }
         }
         None
@@ -387,6 +412,17 @@ impl CraneWorld {
     /// Position of a body (m).
     pub fn pos(&self, h: RigidBodyHandle) -> DVec3 {
         self.world.bodies[h].translation().as_dvec3()
+    }
+
+    /// Orientation of a body.
+    pub fn rot(&self, h: RigidBodyHandle) -> crane_core::DQuat {
+        let q = self.world.bodies[h].rotation();
+        crane_core::DQuat::from_xyzw(
+            f64::from(q.x),
+            f64::from(q.y),
+            f64::from(q.z),
+            f64::from(q.w),
+        )
     }
 
     /// Velocity of a body's centre of mass (m/s).

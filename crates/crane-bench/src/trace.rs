@@ -1,0 +1,619 @@
+//! Episode traces (`bench-planners --traces`): per traced episode a CSV of every
+//! control step, the planned path where the planner made one, an index of the traced
+//! episodes and, per scenario, the scene's geometry, all under `<out>/traces/`. The
+//! replay page ([`crate::replay`]) is built from these files alone.
+//!
+//! # Layout
+//! - `traces/index.csv`: one row per traced episode ([`INDEX_COLUMNS`]): its ids, how
+//!   it ended, where a collision touched, and its files' paths relative to `traces/`.
+//! - `traces/<scenario>/<planner>/e<episode>.csv`: one row per control step
+//!   ([`TRACE_COLUMNS`]), from the reset to the end (the placement window included),
+//!   the true state at the control rate.
+//! - `traces/<scenario>/<planner>/e<episode>_plan.csv`: the planner's boom-tip
+//!   waypoints ([`PLAN_COLUMNS`]), for planners that plan a path.
+//! - `traces/<scenario>/scene.json`: the scene ([`scene_json`]): the crane's links from
+//!   its URDF with the kinematic parameters, every static item as a triangle mesh, the
+//!   payload, hook and rope sizes and the target region.
+//!
+//! CSV is chosen over Arrow or Parquet: a trace is a few hundred rows, readable by every
+//! tool without a library, and adds no dependency to the build.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::Arc;
+
+use crane_core::crane::LinkGeometry;
+use crane_core::{DQuat, DVec3, LinkFrame, Scenario, SceneKind};
+use crane_sim::TraceRow;
+
+use crate::bench::csv;
+use crate::metrics::EpisodeRecord;
+use crate::output::{PendingFiles, num};
+
+/// Which episodes' traces a run writes (`--traces`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Traces {
+    /// None (the default).
+    #[default]
+    Off,
+    /// Every episode.
+    All,
+    /// The episodes that are not successes under the run's criterion.
+    Failures,
+    /// Episodes 0 to N-1 of every planner and scenario: the same targets for every
+    /// planner.
+    First(u32),
+}
+
+impl FromStr for Traces {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Traces, String> {
+        match s {
+            "all" => Ok(Traces::All),
+            "failures" => Ok(Traces::Failures),
+            "off" | "none" => Ok(Traces::Off),
+            n => match n.parse::<u32>() {
+                Ok(0) => Err("--traces N: N must be at least 1".into()),
+                Ok(n) => Ok(Traces::First(n)),
+                Err(_) => Err(format!(
+                    "`{s}` is not a trace selection: `all`, `failures` or a number of episodes"
+                )),
+            },
+        }
+    }
+}
+
+impl Traces {
+    /// Whether a run records full traces at all.
+    pub fn is_on(self) -> bool {
+        self != Traces::Off
+    }
+
+    /// Whether episode `e`, a success or not, is traced.
+    pub fn keeps(self, e: u32, success: bool) -> bool {
+        match self {
+            Traces::Off => false,
+            Traces::All => true,
+            Traces::Failures => !success,
+            Traces::First(n) => e < n,
+        }
+    }
+}
+
+/// An episode's full trace as the harness keeps it until it is written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeTrace {
+    /// One row per control step.
+    pub rows: Vec<TraceRow>,
+    /// The planned boom-tip waypoints (m), for planners that plan.
+    pub plan: Option<Vec<DVec3>>,
+    /// Where a collision touched (world, m), on the part that touched.
+    pub contact: Option<DVec3>,
+    /// What the collision touched and the part that touched it, in the lift or in the
+    /// placement window.
+    pub collision: Option<(String, String)>,
+}
+
+impl EpisodeTrace {
+    /// Takes the full trace out of an episode's summary; `plan` is the planner's plan.
+    pub fn take(s: &mut crane_sim::EpisodeSummary, plan: Option<&crane_core::Plan>) -> Self {
+        let ended = s.placement.as_ref().and_then(|p| p.ended_by.as_ref());
+        let collision = match (&s.outcome, ended) {
+            (crane_core::Outcome::Collision { with, by }, _)
+            | (_, Some(crane_core::Outcome::Collision { with, by })) => {
+                Some((with.clone(), by.clone()))
+            }
+            _ => None,
+        };
+        EpisodeTrace {
+            rows: std::mem::take(&mut s.rows),
+            plan: plan.map(|p| p.waypoints.clone()),
+            contact: s.contact_point,
+            collision,
+        }
+    }
+}
+
+/// Column names of a trace file, in order.
+pub const TRACE_COLUMNS: [&str; 27] = [
+    "time_s",
+    "step",
+    "phase",
+    "slew_rad",
+    "luff_rad",
+    "boom_m",
+    "tip_x_m",
+    "tip_y_m",
+    "tip_z_m",
+    "hook_x_m",
+    "hook_y_m",
+    "hook_z_m",
+    "payload_x_m",
+    "payload_y_m",
+    "payload_z_m",
+    "payload_qw",
+    "payload_qx",
+    "payload_qy",
+    "payload_qz",
+    "swing_deg",
+    "swing_x_deg",
+    "swing_y_deg",
+    "warning",
+    "distance_m",
+    "event",
+    "collision_with",
+    "collision_by",
+];
+
+/// Column names of a plan file.
+pub const PLAN_COLUMNS: [&str; 4] = ["waypoint", "tip_x_m", "tip_y_m", "tip_z_m"];
+
+/// Column names of `traces/index.csv`.
+pub const INDEX_COLUMNS: [&str; 18] = [
+    "scenario",
+    "planner",
+    "episode",
+    "seed",
+    "target_x_m",
+    "target_y_m",
+    "target_z_m",
+    "outcome",
+    "success",
+    "reached",
+    "placed",
+    "detail",
+    "contact_x_m",
+    "contact_y_m",
+    "contact_z_m",
+    "rows",
+    "trace_file",
+    "plan_file",
+];
+
+/// A name as a path component: ASCII letters, digits, `-`, `_` and `.` kept, anything
+/// else `_` (cell and scene names hold `[`, `=`, `#`, ...).
+pub fn slug(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() || s.chars().all(|c| c == '.') {
+        "_".into()
+    } else {
+        s
+    }
+}
+
+/// The trace file of an episode, relative to `traces/`.
+pub fn trace_path(scenario: &str, planner: &str, episode: u32) -> PathBuf {
+    Path::new(&slug(scenario))
+        .join(slug(planner))
+        .join(format!("e{episode:03}.csv"))
+}
+
+fn plan_path(scenario: &str, planner: &str, episode: u32) -> PathBuf {
+    Path::new(&slug(scenario))
+        .join(slug(planner))
+        .join(format!("e{episode:03}_plan.csv"))
+}
+
+/// A relative path with `/` separators, as the index writes it.
+fn rel(p: &Path) -> String {
+    p.components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+fn csv_bytes<I, R>(header: &[&str], rows: I) -> std::io::Result<Vec<u8>>
+where
+    I: IntoIterator<Item = R>,
+    R: IntoIterator<Item = String>,
+{
+    let mut w = ::csv::Writer::from_writer(Vec::new());
+    w.write_record(header).map_err(std::io::Error::other)?;
+    for r in rows {
+        w.write_record(r).map_err(std::io::Error::other)?;
+    }
+    w.into_inner()
+        .map_err(|e| std::io::Error::other(e.to_string()))
+}
+
+/// What ended the episode at its last row, and what a reach marks: the `event` column.
+fn events(rec: &EpisodeRecord, rows: &[TraceRow]) -> Vec<&'static str> {
+    let mut ev = vec![""; rows.len()];
+    if let Some(i) = rows.iter().position(|r| r.settling) {
+        // The row before the window's first is the state at the first reach.
+        ev[i.saturating_sub(1)] = "reached";
+    } else if rec.reached && !rows.is_empty() {
+        ev[rows.len() - 1] = "reached";
+    }
+    if let Some(last) = ev.last_mut() {
+        if rec.reached && rows.iter().any(|r| r.settling) {
+            *last = if rec.placed { "placed" } else { "not_placed" };
+        } else {
+            *last = rec.outcome.label();
+        }
+    }
+    ev
+}
+
+/// The bytes of an episode's trace file.
+pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u8>> {
+    let ev = events(rec, &t.rows);
+    let (with, by) = t.collision.clone().unwrap_or_default();
+    let n = t.rows.len();
+    csv_bytes(
+        &TRACE_COLUMNS,
+        t.rows.iter().zip(ev).enumerate().map(|(i, (r, e))| {
+            let q = r.payload_rot;
+            let last = i + 1 == n;
+            vec![
+                num(r.time_s, 3),
+                r.step.to_string(),
+                if r.settling { "placement" } else { "lift" }.to_string(),
+                num(r.joints.slew_rad, 6),
+                num(r.joints.luff_rad, 6),
+                num(r.joints.boom_m, 5),
+                num(r.tip.x, 5),
+                num(r.tip.y, 5),
+                num(r.tip.z, 5),
+                num(r.hook.x, 5),
+                num(r.hook.y, 5),
+                num(r.hook.z, 5),
+                num(r.payload.x, 5),
+                num(r.payload.y, 5),
+                num(r.payload.z, 5),
+                num(q.w, 6),
+                num(q.x, 6),
+                num(q.y, 6),
+                num(q.z, 6),
+                num(r.swing_deg, 4),
+                num(r.swing_xy_deg[0], 4),
+                num(r.swing_xy_deg[1], 4),
+                u8::from(r.warning).to_string(),
+                num(r.distance_m, 5),
+                e.to_string(),
+                if last { with.clone() } else { String::new() },
+                if last { by.clone() } else { String::new() },
+            ]
+        }),
+    )
+}
+
+/// The bytes of a plan file.
+pub fn plan_csv(waypoints: &[DVec3]) -> std::io::Result<Vec<u8>> {
+    csv_bytes(
+        &PLAN_COLUMNS,
+        waypoints
+            .iter()
+            .enumerate()
+            .map(|(i, w)| vec![i.to_string(), num(w.x, 5), num(w.y, 5), num(w.z, 5)]),
+    )
+}
+
+/// Queues the traces of `traced` (records with the trace taken out of each), their
+/// index and each of `scenarios`' scene under `out/traces/`; returns the paths queued.
+pub fn add_traces(
+    files: &mut PendingFiles,
+    out: &Path,
+    traced: &[(EpisodeRecord, EpisodeTrace)],
+    scenarios: &[Arc<Scenario>],
+) -> Result<Vec<PathBuf>, crate::BenchError> {
+    let dir = out.join("traces");
+    let mut queued = Vec::new();
+    let mut index = Vec::new();
+    for (rec, t) in traced {
+        let tp = trace_path(&rec.scenario, &rec.planner, rec.episode);
+        let pp = plan_path(&rec.scenario, &rec.planner, rec.episode);
+        files.add(dir.join(&tp), csv("a trace file", trace_csv(rec, t))?);
+        queued.push(dir.join(&tp));
+        let plan_file = match &t.plan {
+            Some(w) => {
+                files.add(dir.join(&pp), csv("a plan file", plan_csv(w))?);
+                queued.push(dir.join(&pp));
+                rel(&pp)
+            }
+            None => String::new(),
+        };
+        let c = t.contact.unwrap_or(DVec3::NAN);
+        index.push(vec![
+            rec.scenario.clone(),
+            rec.planner.clone(),
+            rec.episode.to_string(),
+            rec.seed.to_string(),
+            num(rec.target.x, 4),
+            num(rec.target.y, 4),
+            num(rec.target.z, 4),
+            rec.outcome.label().to_string(),
+            u8::from(rec.success()).to_string(),
+            u8::from(rec.reached).to_string(),
+            u8::from(rec.placed).to_string(),
+            rec.detail.clone(),
+            num(c.x, 4),
+            num(c.y, 4),
+            num(c.z, 4),
+            t.rows.len().to_string(),
+            rel(&tp),
+            plan_file,
+        ]);
+    }
+    files.add(
+        dir.join("index.csv"),
+        csv("traces/index.csv", csv_bytes(&INDEX_COLUMNS, index))?,
+    );
+    queued.push(dir.join("index.csv"));
+    for s in scenarios {
+        let p = dir.join(slug(&s.name)).join("scene.json");
+        files.add(p.clone(), serde_json::to_vec(&scene_json(s))?);
+        queued.push(p);
+    }
+    Ok(queued)
+}
+
+/// Removes the files under `out/traces/` that a run did not write (a previous run's
+/// episodes), then the folders left empty.
+pub fn prune(out: &Path, written: &[PathBuf]) -> std::io::Result<()> {
+    fn walk(dir: &Path, keep: &std::collections::HashSet<PathBuf>) -> std::io::Result<bool> {
+        let mut empty = true;
+        for entry in std::fs::read_dir(dir)? {
+            let p = entry?.path();
+            if p.is_dir() {
+                if walk(&p, keep)? {
+                    std::fs::remove_dir(&p)?;
+                } else {
+                    empty = false;
+                }
+            } else if keep.contains(&p) {
+                empty = false;
+            } else {
+                std::fs::remove_file(&p)?;
+            }
+        }
+        Ok(empty)
+    }
+    let dir = out.join("traces");
+    if !dir.is_dir() {
+        return Ok(());
+    }
+    let keep = written.iter().cloned().collect();
+    walk(&dir, &keep).map(|_| ())
+}
+
+/// A triangle mesh: vertices (m) and triangles (indices into them).
+pub type Mesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+/// The triangles of a parry shape in its own frame: boxes, cylinders, balls, capsules,
+/// cones, convex polyhedra, triangle meshes and height fields, and compounds of them;
+/// `None` for the rest (the half-space ground, which is drawn as a plane).
+pub fn shape_mesh(shape: &dyn parry3d::shape::Shape) -> Option<Mesh> {
+    use parry3d::shape::TypedShape;
+    let conv = |(v, i): (Vec<parry3d::math::Vector>, Vec<[u32; 3]>)| {
+        (v.into_iter().map(|p| [p.x, p.y, p.z]).collect(), i)
+    };
+    Some(match shape.as_typed_shape() {
+        TypedShape::Cuboid(c) => conv(c.to_trimesh()),
+        TypedShape::Cylinder(c) => conv(c.to_trimesh(24)),
+        TypedShape::Ball(b) => conv(b.to_trimesh(16, 8)),
+        TypedShape::Capsule(c) => conv(c.to_trimesh(16, 8)),
+        TypedShape::Cone(c) => conv(c.to_trimesh(24)),
+        TypedShape::ConvexPolyhedron(c) => conv(c.to_trimesh()),
+        TypedShape::TriMesh(m) => (
+            m.vertices().iter().map(|p| [p.x, p.y, p.z]).collect(),
+            m.indices().to_vec(),
+        ),
+        TypedShape::HeightField(h) => conv(h.to_trimesh()),
+        TypedShape::Compound(c) => {
+            let (mut v, mut idx) = (Vec::new(), Vec::new());
+            for (pose, part) in c.shapes() {
+                let Some((pv, pi)) = shape_mesh(part.as_ref()) else {
+                    continue;
+                };
+                let base = v.len() as u32;
+                v.extend(pv.into_iter().map(|p| {
+                    let w = pose.transform_point(parry3d::math::Vector::new(p[0], p[1], p[2]));
+                    [w.x, w.y, w.z]
+                }));
+                idx.extend(pi.into_iter().map(|t| t.map(|k| k + base)));
+            }
+            (v, idx)
+        }
+        _ => return None,
+    })
+}
+
+fn kind_name(k: SceneKind) -> &'static str {
+    match k {
+        SceneKind::Obstacle => "obstacle",
+        SceneKind::Environment => "environment",
+        SceneKind::Truck => "truck",
+        SceneKind::Ground => "ground",
+    }
+}
+
+fn frame_name(f: LinkFrame) -> &'static str {
+    match f {
+        LinkFrame::Truck => "truck",
+        LinkFrame::Column => "column",
+        LinkFrame::Boom => "boom",
+        LinkFrame::Extension => "extension",
+    }
+}
+
+fn v3(v: DVec3) -> [f64; 3] {
+    v.to_array()
+}
+
+fn quat(q: DQuat) -> [f64; 4] {
+    [q.x, q.y, q.z, q.w]
+}
+
+/// Little-endian bytes of `values`, base64: how the page carries numbers compactly.
+pub fn base64_le<T: Copy>(values: &[T], bytes: impl Fn(T) -> [u8; 4]) -> String {
+    let mut raw = Vec::with_capacity(values.len() * 4);
+    for v in values {
+        raw.extend_from_slice(&bytes(*v));
+    }
+    base64(&raw)
+}
+
+/// Standard base64 with padding.
+pub fn base64(raw: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::with_capacity(raw.len().div_ceil(3) * 4);
+    for chunk in raw.chunks(3) {
+        let b = [
+            chunk[0],
+            chunk.get(1).copied().unwrap_or(0),
+            chunk.get(2).copied().unwrap_or(0),
+        ];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        s.push(char::from(A[(n >> 18) as usize & 63]));
+        s.push(char::from(A[(n >> 12) as usize & 63]));
+        s.push(if chunk.len() > 1 {
+            char::from(A[(n >> 6) as usize & 63])
+        } else {
+            '='
+        });
+        s.push(if chunk.len() > 2 {
+            char::from(A[n as usize & 63])
+        } else {
+            '='
+        });
+    }
+    s
+}
+
+/// A mesh as JSON: `positions` (f32) and `indices` (u32), little-endian, base64.
+fn mesh_json((v, i): &Mesh) -> serde_json::Value {
+    let flat: Vec<f32> = v.iter().flatten().copied().collect();
+    let idx: Vec<u32> = i.iter().flatten().copied().collect();
+    serde_json::json!({
+        "positions": base64_le(&flat, f32::to_le_bytes),
+        "indices": base64_le(&idx, u32::to_le_bytes),
+    })
+}
+
+/// The scene of a scenario as the replay page draws it: the crane's collision
+/// elements per moving frame (as read from its URDF) with the kinematic parameters
+/// that move them, every static item as a mesh in its pose (the half-space ground as
+/// `"plane"`), the payload, hook and rope sizes, and the target region.
+pub fn scene_json(s: &Scenario) -> serde_json::Value {
+    let c = &s.crane;
+    let links: Vec<serde_json::Value> = c
+        .shapes
+        .iter()
+        .filter(|l| l.frame != LinkFrame::Truck)
+        .map(|l| {
+            let geometry = match l.shape {
+                LinkGeometry::Cuboid { half_extents } => {
+                    serde_json::json!({"type": "box", "half_extents": v3(half_extents)})
+                }
+                LinkGeometry::Cylinder {
+                    radius,
+                    half_height,
+                } => serde_json::json!({"type": "cylinder", "radius": radius, "half_height": half_height}),
+                LinkGeometry::Capsule {
+                    radius,
+                    half_height,
+                } => serde_json::json!({"type": "capsule", "radius": radius, "half_height": half_height}),
+                LinkGeometry::Sphere { radius } => {
+                    serde_json::json!({"type": "sphere", "radius": radius})
+                }
+            };
+            serde_json::json!({
+                "link": l.link,
+                "frame": frame_name(l.frame),
+                "position": v3(l.pose.pos),
+                "quaternion": quat(l.pose.rot),
+                "geometry": geometry,
+            })
+        })
+        .collect();
+    let items: Vec<serde_json::Value> = s
+        .scene
+        .items
+        .iter()
+        .map(|it| {
+            let t = it.pose.translation;
+            let r = it.pose.rotation;
+            let mut j = serde_json::json!({
+                "name": it.name,
+                "kind": kind_name(it.kind),
+                "position": [t.x, t.y, t.z],
+                "quaternion": [r.x, r.y, r.z, r.w],
+            });
+            match shape_mesh(it.shape.as_ref()) {
+                Some(m) => j["mesh"] = mesh_json(&m),
+                None => j["plane"] = serde_json::Value::Bool(true),
+            }
+            j
+        })
+        .collect();
+    let tr = &s.target;
+    serde_json::json!({
+        "scenario": s.name,
+        "description": s.description,
+        "crane": {
+            "name": c.name,
+            "slew_origin": v3(c.slew_origin),
+            "luff_origin": v3(c.luff_origin),
+            "telescope_origin_m": c.telescope_origin_m,
+            "tip_offset_m": c.tip_offset_m,
+            "links": links,
+        },
+        "payload": {"length_m": s.payload.length_m, "radius_m": s.payload.radius_m},
+        "hook": {"radius_m": s.hook.radius_m},
+        "rope": {"radius_m": s.rope.radius_m},
+        "target": {
+            "center": v3(tr.center),
+            "half_extents": [tr.half_extents[0], tr.half_extents[1]],
+            "reach_tol_m": s.limits.reach_tol_m,
+        },
+        "limits": {
+            "theta_thr_deg": s.limits.theta_thr_rad().to_degrees(),
+            "control_period_s": s.limits.control_period_s,
+        },
+        "items": items,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selections_parse_and_keep() {
+        assert_eq!("all".parse(), Ok(Traces::All));
+        assert_eq!("failures".parse(), Ok(Traces::Failures));
+        assert_eq!("5".parse(), Ok(Traces::First(5)));
+        assert!("0".parse::<Traces>().is_err());
+        assert!("some".parse::<Traces>().unwrap_err().contains("`some`"));
+        assert!(Traces::First(2).keeps(1, true) && !Traces::First(2).keeps(2, false));
+        assert!(Traces::Failures.keeps(7, false) && !Traces::Failures.keeps(7, true));
+        assert!(!Traces::Off.keeps(0, false));
+    }
+
+    #[test]
+    fn base64_matches_the_standard() {
+        assert_eq!(base64(b""), "");
+        assert_eq!(base64(b"f"), "Zg==");
+        assert_eq!(base64(b"fo"), "Zm8=");
+        assert_eq!(base64(b"foo"), "Zm9v");
+        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+    }
+
+    #[test]
+    fn slugs_are_path_components() {
+        assert_eq!(slug("unloading_fence"), "unloading_fence");
+        assert_eq!(slug("fam#3"), "fam_3");
+        assert_eq!(slug("a[rope.length_m=2]"), "a_rope.length_m_2_");
+        assert_eq!(slug(".."), "_");
+    }
+}
