@@ -7,7 +7,7 @@
 //   node tests/browser/replay.test.mjs RUN_DIR [SCREENSHOT.png]
 //
 // RUN_DIR holds traces/ and replay.html. Chromium: $CHROMIUM or /usr/bin/chromium.
-import { readFileSync, writeFileSync } from "node:fs";
+import { readFileSync } from "node:fs";
 import { join, resolve } from "node:path";
 import { pathToFileURL } from "node:url";
 import { chromium } from "playwright-core";
@@ -182,6 +182,15 @@ if (hit) {
   );
   const dm = st.marker ? dist(st.marker.world, vec(hit, "contact")) : Infinity;
   check(dm < 2e-3, `${hit.planner} episode ${hit.episode}: the collision (${hit.detail}) is marked where it touched (${(dm * 1000).toFixed(2)} mm off)`);
+  if (st.marker && st.marker.visible) {
+    const img = PNG.sync.read(await page.screenshot());
+    const [x, y] = st.marker.pixel.map(Math.round);
+    const o = (y * img.width + x) * 4;
+    const [r, g, b] = [img.data[o], img.data[o + 1], img.data[o + 2]];
+    check(r > 150 && g < 90 && b < 120, `the collision mark is drawn red at ${x},${y} (${r},${g},${b})`);
+  } else {
+    console.log("skip the collision mark is hidden behind something from this camera");
+  }
   const before = await page.evaluate(() => window.replay.seek(window.replay.state().duration / 2).marker);
   check(before === null, "the collision mark is shown only once it has happened");
 } else {
@@ -193,6 +202,5 @@ check(consoleErrors.length === 0, `no console errors${consoleErrors.length ? ": 
 const pageErrors = await page.evaluate(() => window.replay.errors);
 check(pageErrors.length === 0, `no uncaught errors in the page${pageErrors.length ? ": " + pageErrors.join(" | ") : ""}`);
 await browser.close();
-writeFileSync(join(runDir, "replay-test.txt"), `${failures} failures\n`);
 console.log(failures ? `browser test: ${failures} checks failed` : "browser test: all checks passed");
 process.exit(failures ? 1 : 0);

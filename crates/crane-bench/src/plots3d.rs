@@ -1,6 +1,7 @@
-//! The lift paths in 3D (the paper's Figures 6-7): every planner's payload paths over
-//! the scene's obstacles, environment and truck, and the crane at the start of episode
-//! 0, drawn with plotters' 3D projection as PNG and SVG beside the 2D views.
+//! The lift paths in 3D (the paper's Figures 6-7): each planner's payload paths on the
+//! first targets (a PPO model by its first training seed) over the scene's obstacles,
+//! environment and truck, and the crane at the start of episode 0, drawn with plotters'
+//! 3D projection as PNG and SVG beside the 2D views.
 
 use crane_core::geometry::{link_collider, pose3};
 use crane_core::{DVec3, LinkFrame, Scenario, SceneKind};
@@ -73,7 +74,32 @@ fn scene_faces(s: &Scenario, records: &[EpisodeRecord]) -> Vec<Face> {
     out
 }
 
-/// The figure: a 3D chart with equal scales on the three axes, z up.
+/// Episodes 0 to this minus 1 of each planner are drawn: the same targets for each.
+pub const EPISODES_DRAWN: u32 = 10;
+
+/// The planners whose paths are drawn, in the records' order: a PPO model's training
+/// seeds are one planner in the tables, and its first seed's entry stands for it here.
+fn shown_planners(records: &[EpisodeRecord]) -> Vec<&str> {
+    let mut out: Vec<&str> = Vec::new();
+    let mut groups: Vec<&str> = Vec::new();
+    for r in records {
+        if out.contains(&r.planner.as_str()) {
+            continue;
+        }
+        match crate::registry::group_of(&r.planner) {
+            Some(g) if groups.contains(&g) => {}
+            Some(g) => {
+                groups.push(g);
+                out.push(&r.planner);
+            }
+            None => out.push(&r.planner),
+        }
+    }
+    out
+}
+
+/// The figure: a 3D chart, z up, of episodes 0 to [`EPISODES_DRAWN`] - 1 of every
+/// planner ([`shown_planners`]).
 pub fn paths_3d<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     scenario: &Scenario,
@@ -89,7 +115,10 @@ pub fn paths_3d<DB: DrawingBackend>(
     for (tri, _) in &faces {
         tri.iter().copied().for_each(&mut grow);
     }
-    for r in records {
+    let shown = shown_planners(records);
+    let drawn =
+        |r: &&EpisodeRecord| r.episode < EPISODES_DRAWN && shown.contains(&r.planner.as_str());
+    for r in records.iter().filter(drawn) {
         for t in &r.trace {
             grow(t.payload);
             grow(t.tip);
@@ -176,15 +205,13 @@ pub fn paths_3d<DB: DrawingBackend>(
         .map_err(err)?
         .label("target region")
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], RED.stroke_width(2)));
-    let mut planners: Vec<&str> = Vec::new();
-    for r in records {
-        if !planners.contains(&r.planner.as_str()) {
-            planners.push(&r.planner);
-        }
-    }
-    for (pi, p) in planners.iter().enumerate() {
+    for (pi, p) in shown.iter().enumerate() {
         let c = crate::plots::colour(pi);
-        let mine: Vec<&EpisodeRecord> = records.iter().filter(|r| r.planner == *p).collect();
+        let mine: Vec<&EpisodeRecord> = records
+            .iter()
+            .filter(drawn)
+            .filter(|r| r.planner == *p)
+            .collect();
         for r in &mine {
             // Episode 0, the same target for every planner, bold; the rest faint.
             let style = if r.episode == 0 {

@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::BenchError;
-use crate::trace::{INDEX_COLUMNS, TRACE_COLUMNS, base64_le, slug};
+use crate::trace::{TRACE_COLUMNS, base64_le, slug};
 
 /// three.js's core module, from the npm package `three` (see assets/three/README.md).
 const THREE_CORE: &str = include_str!("../assets/three/three.core.min.js");
@@ -32,31 +32,18 @@ const APP_CSS: &str = include_str!("../assets/replay/replay.css");
 /// The version of three.js carried.
 pub const THREE_VERSION: &str = "0.171.0";
 
-/// The columns of a trace the page reads, in the order of its rows.
-pub const PAGE_COLUMNS: [&str; 22] = [
-    "time_s",
-    "slew_rad",
-    "luff_rad",
-    "boom_m",
-    "tip_x_m",
-    "tip_y_m",
-    "tip_z_m",
-    "hook_x_m",
-    "hook_y_m",
-    "hook_z_m",
-    "payload_x_m",
-    "payload_y_m",
-    "payload_z_m",
-    "payload_qw",
-    "payload_qx",
-    "payload_qy",
-    "payload_qz",
-    "swing_deg",
-    "swing_x_deg",
-    "swing_y_deg",
-    "warning",
-    "settling",
-];
+/// The columns of a trace the page reads, in the order of its rows: the numeric ones
+/// of [`TRACE_COLUMNS`] it draws, then `settling` (1 in the placement window).
+pub fn page_columns() -> Vec<&'static str> {
+    TRACE_COLUMNS
+        .iter()
+        .copied()
+        .filter(|c| {
+            !matches!(*c, "step" | "phase" | "distance_m" | "event") && !c.starts_with("collision_")
+        })
+        .chain(["settling"])
+        .collect()
+}
 
 /// Which traced episodes a page shows: all of them by default.
 #[derive(Debug, Clone, Default)]
@@ -131,8 +118,9 @@ fn episode_json(
     let scenario = get("scenario").to_string();
     let file = dir.join(get("trace_file"));
     let (header, rows) = read_csv(&file)?;
+    let names = page_columns();
     let mut cols = Vec::new();
-    for c in PAGE_COLUMNS {
+    for &c in &names {
         cols.push(match c {
             "settling" => column(&file, &header, "phase")?,
             c => column(&file, &header, c)?,
@@ -140,7 +128,7 @@ fn episode_json(
     }
     let mut values: Vec<f32> = Vec::with_capacity(rows.len() * cols.len());
     for r in &rows {
-        for (name, &k) in PAGE_COLUMNS.iter().zip(&cols) {
+        for (name, &k) in names.iter().zip(&cols) {
             let cell = r.get(k).map_or("", String::as_str);
             let v = if *name == "settling" {
                 f64::from(u8::from(cell == "placement"))
@@ -218,7 +206,7 @@ fn episode_json(
             "collision": collision,
             "reached_index": reached_at,
             "rows": rows.len(),
-            "columns": PAGE_COLUMNS,
+            "columns": names,
             "data": base64_le(&values, f32::to_le_bytes),
             "plan": plan,
             "trace_file": get("trace_file"),
@@ -251,7 +239,6 @@ pub fn write_replay(
     for c in ["scenario", "planner", "episode", "trace_file"] {
         column(&index, &header, c)?;
     }
-    debug_assert!(INDEX_COLUMNS.contains(&"trace_file") && TRACE_COLUMNS.contains(&"event"));
     let mut episodes = Vec::new();
     let mut scenes = serde_json::Map::new();
     let mut planners = std::collections::BTreeSet::new();

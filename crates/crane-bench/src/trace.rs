@@ -190,17 +190,12 @@ pub fn slug(name: &str) -> String {
     }
 }
 
-/// The trace file of an episode, relative to `traces/`.
-pub fn trace_path(scenario: &str, planner: &str, episode: u32) -> PathBuf {
+/// The trace file of an episode (`suffix` ""), or its plan (`"_plan"`), relative to
+/// `traces/`.
+pub fn trace_path(scenario: &str, planner: &str, episode: u32, suffix: &str) -> PathBuf {
     Path::new(&slug(scenario))
         .join(slug(planner))
-        .join(format!("e{episode:03}.csv"))
-}
-
-fn plan_path(scenario: &str, planner: &str, episode: u32) -> PathBuf {
-    Path::new(&slug(scenario))
-        .join(slug(planner))
-        .join(format!("e{episode:03}_plan.csv"))
+        .join(format!("e{episode:03}{suffix}.csv"))
 }
 
 /// A relative path with `/` separators, as the index writes it.
@@ -310,8 +305,8 @@ pub fn add_traces(
     let mut queued = Vec::new();
     let mut index = Vec::new();
     for (rec, t) in traced {
-        let tp = trace_path(&rec.scenario, &rec.planner, rec.episode);
-        let pp = plan_path(&rec.scenario, &rec.planner, rec.episode);
+        let tp = trace_path(&rec.scenario, &rec.planner, rec.episode, "");
+        let pp = trace_path(&rec.scenario, &rec.planner, rec.episode, "_plan");
         files.add(dir.join(&tp), csv("a trace file", trace_csv(rec, t))?);
         queued.push(dir.join(&tp));
         let plan_file = match &t.plan {

@@ -27,22 +27,17 @@ const THREE = await import(blobUrl(text("three-module").split('"./three.core.min
 const DATA = JSON.parse(text("replay-data"));
 
 // ---------- data ----------
-function f32(b64) {
+// Little-endian 4-byte numbers from base64, as crates/crane-bench/src/trace.rs writes them.
+function decode(b64, Kind, get) {
   const bin = atob(b64);
   const dv = new DataView(new ArrayBuffer(bin.length));
   for (let i = 0; i < bin.length; i++) dv.setUint8(i, bin.charCodeAt(i));
-  const out = new Float32Array(bin.length / 4);
-  for (let i = 0; i < out.length; i++) out[i] = dv.getFloat32(i * 4, true);
+  const out = new Kind(bin.length / 4);
+  for (let i = 0; i < out.length; i++) out[i] = get.call(dv, i * 4, true);
   return out;
 }
-function u32(b64) {
-  const bin = atob(b64);
-  const dv = new DataView(new ArrayBuffer(bin.length));
-  for (let i = 0; i < bin.length; i++) dv.setUint8(i, bin.charCodeAt(i));
-  const out = new Uint32Array(bin.length / 4);
-  for (let i = 0; i < out.length; i++) out[i] = dv.getUint32(i * 4, true);
-  return out;
-}
+const f32 = (b64) => decode(b64, Float32Array, DataView.prototype.getFloat32);
+const u32 = (b64) => decode(b64, Uint32Array, DataView.prototype.getUint32);
 
 const PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22"];
 const planners = [...new Set(DATA.episodes.map((e) => e.planner))];
@@ -186,8 +181,11 @@ function buildScene(name) {
   sling.raycast = () => {};
   root.add(payload, hook, rope, sling);
   const marker = new THREE.Group();
-  const ball = new THREE.Mesh(new THREE.SphereGeometry(0.22, 16, 12), new THREE.MeshBasicMaterial({ color: COLORS.collision }));
-  const halo = new THREE.Mesh(new THREE.SphereGeometry(0.55, 16, 12), new THREE.MeshBasicMaterial({ color: COLORS.collision, wireframe: true }));
+  // Drawn over everything: a collision is seen through the obstacle it hit.
+  const onTop = { color: COLORS.collision, depthTest: false, transparent: true };
+  const ball = new THREE.Mesh(new THREE.SphereGeometry(0.22, 16, 12), new THREE.MeshBasicMaterial(onTop));
+  const halo = new THREE.Mesh(new THREE.SphereGeometry(0.55, 16, 12), new THREE.MeshBasicMaterial({ ...onTop, wireframe: true }));
+  ball.renderOrder = halo.renderOrder = 10;
   ball.userData.part = "marker";
   halo.raycast = () => {};
   marker.add(ball, halo);
@@ -600,6 +598,11 @@ replay.setVisible = (part, on) => {
   for (const o of objs) o.visible = on;
   draw();
 };
+// The marker is drawn over everything: it is in sight wherever it is in view.
+function onTopProbe(world) {
+  const p = probe(null, "marker", world);
+  return { ...p, visible: p.inView };
+}
 replay.targets = () => targets.map((t) => ({ scenario: t.scenario, episode: t.episode, planners: t.episodes.map((e) => e.planner) }));
 replay.select = (scenario, episode, planner) => {
   select(scenario, episode, planner);
@@ -631,7 +634,7 @@ replay.state = () => {
     },
     trace: { tip: s.tip, hook: s.hook, payload: s.payload, swing_deg: s.swing },
     collision: ep.collision,
-    marker: b.marker.visible ? probe(b.marker.children[0], "marker", b.marker.position.clone()) : null,
+    marker: b.marker.visible ? onTopProbe(b.marker.position.clone()) : null,
   };
 };
 
