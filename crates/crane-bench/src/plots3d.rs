@@ -152,13 +152,13 @@ pub fn paths_3d<DB: DrawingBackend>(
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 22))
         .margin(12)
-        .margin_top(40)
+        .margin_top(56)
         .build_cartesian_3d(x0..x1, 0.0..z1, -y1..-y0)
         .map_err(err)?;
     chart.with_projection(|mut p| {
         p.yaw = 0.55;
         p.pitch = 0.5;
-        p.scale = 0.82;
+        p.scale = 0.76;
         p.into_matrix()
     });
     let neg = |v: &f64| format!("{:.0}", -v);
@@ -207,11 +207,15 @@ pub fn paths_3d<DB: DrawingBackend>(
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], RED.stroke_width(2)));
     for (pi, p) in shown.iter().enumerate() {
         let c = crate::plots::colour(pi);
-        let mine: Vec<&EpisodeRecord> = records
-            .iter()
-            .filter(drawn)
-            .filter(|r| r.planner == *p)
-            .collect();
+        // Records pooled under a model's name (Table 3's) hold each episode once per
+        // seed: the first, its first seed's, is drawn.
+        let mut mine: Vec<&EpisodeRecord> = Vec::new();
+        for r in records.iter().filter(drawn).filter(|r| r.planner == *p) {
+            if mine.iter().all(|m| m.episode != r.episode) {
+                mine.push(r);
+            }
+        }
+        let mut labelled = false;
         for r in &mine {
             // Episode 0, the same target for every planner, bold; the rest faint.
             let style = if r.episode == 0 {
@@ -225,9 +229,8 @@ pub fn paths_3d<DB: DrawingBackend>(
                     style,
                 ))
                 .map_err(err)?;
-            if r.episode == 0
-                || (r.episode == mine[0].episode && mine.iter().all(|m| m.episode != 0))
-            {
+            if !labelled {
+                labelled = true;
                 s.label(*p).legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(3))
                 });

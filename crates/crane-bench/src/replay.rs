@@ -290,16 +290,17 @@ pub fn write_replay(
         "episodes": episodes,
     });
     let data = script_safe(&serde_json::to_string(&data)?);
-    let page = page(&data);
+    let page = page(&data).into_bytes();
+    let bytes = page.len();
     let mut files = crate::output::PendingFiles::default();
-    files.add(out.to_path_buf(), page.clone().into_bytes());
+    files.add(out.to_path_buf(), page);
     files.commit().map_err(|source| BenchError::Write {
         dir: out.parent().unwrap_or(Path::new(".")).to_path_buf(),
         source,
     })?;
     Ok(ReplayReport {
         path: out.to_path_buf(),
-        bytes: page.len(),
+        bytes,
         episodes: n,
         planners: planners.len(),
     })
