@@ -38,6 +38,25 @@ fn rows(path: &Path) -> Vec<BTreeMap<String, String>> {
         .collect()
 }
 
+/// Every file under `d/traces/`, its path relative to `d` and its bytes, sorted.
+fn trace_files(d: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut v: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    let mut stack = vec![d.join("traces")];
+    while let Some(p) = stack.pop() {
+        for e in std::fs::read_dir(&p).expect("dir").flatten() {
+            let q = e.path();
+            if q.is_dir() {
+                stack.push(q);
+            } else {
+                let bytes = std::fs::read(&q).expect("read");
+                v.push((q.strip_prefix(d).expect("in").into(), bytes));
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
 fn f(m: &BTreeMap<String, String>, k: &str) -> f64 {
     m[k].parse().unwrap_or_else(|_| panic!("{k} = `{}`", m[k]))
 }
@@ -217,34 +236,15 @@ fn the_selection_decides_which_episodes_are_traced_and_reruns_are_byte_identical
     assert!(failed > 0);
     assert_eq!(index.len(), failed);
     assert!(index.iter().all(|r| r["success"] == "0"));
-    let listing = |d: &Path| {
-        let mut v: Vec<(PathBuf, Vec<u8>)> = Vec::new();
-        let mut stack = vec![d.join("traces")];
-        while let Some(p) = stack.pop() {
-            for e in std::fs::read_dir(&p).expect("dir").flatten() {
-                let q = e.path();
-                if q.is_dir() {
-                    stack.push(q);
-                } else {
-                    v.push((
-                        q.strip_prefix(d).expect("in").into(),
-                        std::fs::read(&q).expect("read"),
-                    ));
-                }
-            }
-        }
-        v.sort();
-        v
-    };
     let again = tmp("select-again");
     assert!(traced(&again, "failures", "3").status.success());
     assert!(
-        listing(&out) == listing(&again),
+        trace_files(&out) == trace_files(&again),
         "the same traces, byte for byte"
     );
     // A rerun into the same directory that traces less leaves no stale trace behind.
     assert!(traced(&out, "1", "3").status.success());
-    let files = listing(&out);
+    let files = trace_files(&out);
     assert!(
         files
             .iter()
@@ -328,17 +328,57 @@ fn bad_trace_requests_are_refused() {
     let o = traced(&out, "most", "2");
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("`all`, `failures` or a number"));
-    let o = run(&[
-        "--scenario",
-        "unloading_fence",
-        "--traces",
-        "2",
-        "--shard",
-        "0/2",
-        "--out",
-        &out.to_string_lossy(),
-    ]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("a shard writes no traces"));
     assert!(!out.exists(), "nothing written");
+}
+
+#[test]
+fn the_shards_of_a_traced_run_merge_into_the_whole_runs_traces() {
+    let whole = tmp("whole");
+    assert!(traced(&whole, "2", "3").status.success());
+    let mut dirs = Vec::new();
+    for i in 0..2 {
+        let d = tmp(&format!("shard{i}"));
+        let o = d.to_string_lossy().to_string();
+        let shard = format!("{i}/2");
+        let r = run(&[
+            "--scenario",
+            "unloading_fence",
+            "--planners",
+            "direct-track,rrt-mpc",
+            "--episodes",
+            "3",
+            "--traces",
+            "2",
+            "--no-plots",
+            "--no-timings",
+            "--quiet",
+            "--shard",
+            &shard,
+            "--out",
+            &o,
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        assert!(d.join("traces/index.csv").is_file());
+        dirs.push(o);
+    }
+    let merged = tmp("merged");
+    let m = merged.to_string_lossy().to_string();
+    let r = run(&["merge", &dirs[0], &dirs[1], "--out", &m]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (a, b) = (trace_files(&whole), trace_files(&merged));
+    assert_eq!(
+        a.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        b.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    assert!(
+        a == b,
+        "the merged traces are the whole run's, byte for byte"
+    );
+    assert_eq!(
+        std::fs::read(whole.join("episodes.csv")).expect("whole"),
+        std::fs::read(merged.join("episodes.csv")).expect("merged")
+    );
+    for d in dirs.iter().map(PathBuf::from).chain([whole, merged]) {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

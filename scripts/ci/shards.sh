@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# CI: a bench-planners run split into shards on a single-node Slurm cluster (the
+# CI: a traced bench-planners run split into shards on a single-node Slurm cluster (the
 # job-array script) and with GNU parallel, each merged and compared byte for byte with
 # the whole run (meta.json aside, which names the shards and the machine).
 #
@@ -9,7 +9,7 @@ cd "$(dirname "$0")/../.."
 bin=$(realpath "${1:?usage: $0 BENCH_PLANNERS_BINARY}")
 work=$(mktemp -d)
 trap 'scripts/slurm/local-cluster.sh stop || true; rm -rf "$work"' EXIT
-run=(--scenario unloading_fence --planners direct-track,rrt-mpc,direct-mpc --episodes 3 --no-timings)
+run=(--scenario unloading_fence --planners direct-track,rrt-mpc,direct-mpc --episodes 3 --traces 2 --no-timings)
 
 "$bin" "${run[@]}" --quiet --threads 2 --out "$work/whole"
 

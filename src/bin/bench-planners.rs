@@ -46,8 +46,9 @@ struct Cli {
 #[derive(Debug, clap::Subcommand)]
 enum Command {
     /// Join the output directories of every shard of one run (`--shard I/N`, I = 0 to
-    /// N-1) into the files of the whole run: the same CSV and plots, byte for byte with
-    /// --no-timings. Shards of another revision, versions or request are refused.
+    /// N-1) into the files of the whole run: the same CSV, plots and traces, byte for
+    /// byte with --no-timings. Shards of another revision, versions or request are
+    /// refused.
     Merge {
         /// The shards' output directories.
         #[arg(required = true)]
@@ -185,6 +186,7 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
         criterion: args.success,
         plots: !args.no_plots,
         timings: !args.no_timings,
+        traces: args.traces.map(|t| t.to_string()),
     };
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     let plan = request
@@ -194,14 +196,6 @@ fn validate(args: &Args, registry: &Registry) -> Result<BenchPlan, String> {
             (PathBuf::new(), threads, !args.quiet, shard),
         )
         .map_err(|e| e.to_string())?;
-    let traces = args.traces.unwrap_or_default();
-    if traces.is_on() && !plan.shard.is_whole() {
-        return Err(
-            "--traces: a shard writes no traces (`merge` joins tables, not traces); trace a run without --shard"
-                .into(),
-        );
-    }
-    let plan = BenchPlan { traces, ..plan };
     let out = args.out.clone().unwrap_or_else(|| default_out(args, &plan));
     if out.exists() && !out.is_dir() {
         return Err(format!(

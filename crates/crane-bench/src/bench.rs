@@ -142,6 +142,9 @@ pub struct Request {
     pub plots: bool,
     /// Whether wall-clock timings are measured.
     pub timings: bool,
+    /// `--traces` (`all`, `failures` or a number), when given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub traces: Option<String>,
 }
 
 impl Request {
@@ -218,6 +221,13 @@ impl Request {
                 problem: "must be at least 1".into(),
             })?),
         };
+        let traces = match &self.traces {
+            None => Traces::Off,
+            Some(t) => t.parse().map_err(|problem| BenchError::Request {
+                what: "--traces".into(),
+                problem,
+            })?,
+        };
         let request = Request {
             planners: planners.iter().map(|e| e.name.to_string()).collect(),
             ..self.clone()
@@ -237,7 +247,7 @@ impl Request {
             shard,
             request: Some(request),
             family,
-            traces: Traces::Off,
+            traces,
         })
     }
 }
@@ -291,12 +301,6 @@ pub fn preflight(scenarios: &[Arc<Scenario>], planners: &[PlannerEntry]) -> Resu
 /// for [`merge`].
 pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
     preflight(&plan.scenarios, &plan.planners)?;
-    if !plan.shard.is_whole() && plan.traces.is_on() {
-        return Err(BenchError::Request {
-            what: "--traces".into(),
-            problem: "a shard writes no traces (`merge` joins tables, not traces): trace a run without --shard".into(),
-        });
-    }
     if !plan.shard.is_whole() && plan.request.is_none() {
         return Err(BenchError::Request {
             what: "--shard".into(),
@@ -319,7 +323,7 @@ pub fn run_benchmark(plan: &BenchPlan) -> Result<BenchReport, BenchError> {
         plan.shard,
     )?;
     let wall_s = t0.elapsed().as_secs_f64();
-    write_run(plan, records, &runs, wall_s, None)
+    write_run(plan, records, &runs, wall_s, None, None)
 }
 
 /// Writes a run's files: the tables, `meta.json` and (for a whole run with plots) the
@@ -331,6 +335,7 @@ fn write_run(
     runs: &Runs,
     wall_s: f64,
     merged: Option<&[PathBuf]>,
+    shard_traces: Option<Vec<(PathBuf, Vec<u8>)>>,
 ) -> Result<BenchReport, BenchError> {
     let mut traced = Vec::new();
     for r in &mut records {
@@ -343,7 +348,11 @@ fn write_run(
     let mut files = PendingFiles::default();
     let out = &plan.out;
     add_tables(&mut files, out, &records, &summaries)?;
-    if plan.traces.is_on() {
+    if let Some(merged) = shard_traces {
+        for (p, b) in merged {
+            files.add(p, b);
+        }
+    } else if plan.traces.is_on() {
         let shown: Vec<Arc<Scenario>> = plan
             .scenarios
             .iter()
@@ -696,12 +705,19 @@ pub fn merge(
         .iter()
         .filter_map(|m| m.get("wall_time_s").and_then(serde_json::Value::as_f64))
         .sum();
+    let shard_traces = if plan.traces.is_on() {
+        let order = |s: &str, p: &str, e: u32| Some((scenario_at(s)?, planner_at(p)?, e));
+        Some(crate::trace::merge_traces(dirs, out, &order).map_err(refuse)?)
+    } else {
+        None
+    };
     write_run(
         &plan,
         keyed.into_iter().map(|(_, r)| r).collect(),
         &runs,
         wall_s,
         Some(dirs),
+        shard_traces,
     )
 }
 

@@ -63,6 +63,17 @@ impl FromStr for Traces {
     }
 }
 
+impl std::fmt::Display for Traces {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Traces::Off => f.write_str("off"),
+            Traces::All => f.write_str("all"),
+            Traces::Failures => f.write_str("failures"),
+            Traces::First(n) => write!(f, "{n}"),
+        }
+    }
+}
+
 impl Traces {
     /// Whether a run records full traces at all.
     pub fn is_on(self) -> bool {
@@ -350,6 +361,107 @@ pub fn add_traces(
         queued.push(p);
     }
     Ok(queued)
+}
+
+/// Where an episode stands in a run: scenario, planner, episode.
+pub type RunOrder = (usize, usize, u32);
+
+/// The traces of a sharded run's shards (each wrote its own episodes' under
+/// `<shard>/traces/`) as the whole run writes them under `out/traces/`: every trace,
+/// plan and scene file as it is, and one index in the whole run's order, which `order`
+/// gives for an index row's scenario, planner and episode (`None`: not of this run).
+pub fn merge_traces(
+    dirs: &[PathBuf],
+    out: &Path,
+    order: &dyn Fn(&str, &str, u32) -> Option<RunOrder>,
+) -> Result<Vec<(PathBuf, Vec<u8>)>, String> {
+    let mut header: Option<::csv::StringRecord> = None;
+    let mut rows = Vec::new();
+    let mut files: std::collections::BTreeMap<PathBuf, Vec<u8>> = Default::default();
+    let safe = |rel: &str| {
+        let p = Path::new(rel);
+        p.components()
+            .all(|c| matches!(c, std::path::Component::Normal(_)))
+    };
+    for d in dirs {
+        let dir = d.join("traces");
+        let index = dir.join("index.csv");
+        let mut r =
+            ::csv::Reader::from_path(&index).map_err(|e| format!("{}: {e}", index.display()))?;
+        let h = r
+            .headers()
+            .map_err(|e| format!("{}: {e}", index.display()))?
+            .clone();
+        if header.as_ref().is_some_and(|x| *x != h) {
+            return Err(format!(
+                "{}: another index layout than the first shard's",
+                index.display()
+            ));
+        }
+        let at = |name: &str| {
+            h.iter()
+                .position(|c| c == name)
+                .ok_or_else(|| format!("{}: no column `{name}`", index.display()))
+        };
+        let (sc, pl, ep, tf, pf) = (
+            at("scenario")?,
+            at("planner")?,
+            at("episode")?,
+            at("trace_file")?,
+            at("plan_file")?,
+        );
+        for rec in r.records() {
+            let rec = rec.map_err(|e| format!("{}: {e}", index.display()))?;
+            let episode: u32 = rec[ep]
+                .parse()
+                .map_err(|_| format!("{}: episode `{}`", index.display(), &rec[ep]))?;
+            let key = order(&rec[sc], &rec[pl], episode).ok_or_else(|| {
+                format!(
+                    "{}: {} / {} is not of this run",
+                    index.display(),
+                    &rec[sc],
+                    &rec[pl]
+                )
+            })?;
+            let scene = Path::new(&slug(&rec[sc])).join("scene.json");
+            for rel in [&rec[tf], &rec[pf]] {
+                if rel.is_empty() {
+                    continue;
+                }
+                if !safe(rel) {
+                    return Err(format!(
+                        "{}: `{rel}` is not a path inside traces/",
+                        index.display()
+                    ));
+                }
+                let p = dir.join(rel);
+                let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+                files.insert(PathBuf::from(rel), bytes);
+            }
+            if let std::collections::btree_map::Entry::Vacant(slot) = files.entry(scene) {
+                let p = dir.join(slot.key());
+                let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+                slot.insert(bytes);
+            }
+            rows.push((key, rec));
+        }
+        header.get_or_insert(h);
+    }
+    rows.sort_by_key(|(k, _)| *k);
+    if rows.windows(2).any(|w| w[0].0 == w[1].0) {
+        return Err("an episode is traced by two shards".into());
+    }
+    let mut w = ::csv::Writer::from_writer(Vec::new());
+    w.write_record(header.iter().flatten())
+        .map_err(|e| e.to_string())?;
+    for (_, r) in &rows {
+        w.write_record(r).map_err(|e| e.to_string())?;
+    }
+    let index = w.into_inner().map_err(|e| e.to_string())?;
+    let dir = out.join("traces");
+    let mut all: Vec<(PathBuf, Vec<u8>)> = vec![(dir.join("index.csv"), index)];
+    all.extend(files.into_iter().map(|(rel, b)| (dir.join(rel), b)));
+    Ok(all)
 }
 
 /// Removes the files under `out/traces/` that a run did not write (a previous run's
