@@ -228,6 +228,16 @@ impl Request {
                 problem,
             })?,
         };
+        if let Some(problem) = traces
+            .is_on()
+            .then(|| crate::trace::folder_clash(&scenarios))
+            .flatten()
+        {
+            return Err(BenchError::Request {
+                what: "--traces".into(),
+                problem,
+            });
+        }
         let request = Request {
             planners: planners.iter().map(|e| e.name.to_string()).collect(),
             ..self.clone()

@@ -304,6 +304,23 @@ pub fn plan_csv(waypoints: &[DVec3]) -> std::io::Result<Vec<u8>> {
     )
 }
 
+/// Two scenarios whose names give the same trace folder ([`slug`]), as a message.
+pub fn folder_clash(scenarios: &[Arc<Scenario>]) -> Option<String> {
+    let mut folders: std::collections::BTreeMap<String, &str> = Default::default();
+    for s in scenarios {
+        if let Some(other) = folders.insert(slug(&s.name), &s.name)
+            && other != s.name
+        {
+            return Some(format!(
+                "scenarios `{other}` and `{}` would share the trace folder `{}`",
+                s.name,
+                slug(&s.name)
+            ));
+        }
+    }
+    None
+}
+
 /// Queues the traces of `traced` (records with the trace taken out of each), their
 /// index and each of `scenarios`' scene under `out/traces/`; returns the paths queued.
 pub fn add_traces(
@@ -313,6 +330,12 @@ pub fn add_traces(
     scenarios: &[Arc<Scenario>],
 ) -> Result<Vec<PathBuf>, crate::BenchError> {
     let dir = out.join("traces");
+    if let Some(problem) = folder_clash(scenarios) {
+        return Err(crate::BenchError::Request {
+            what: "--traces".into(),
+            problem,
+        });
+    }
     let mut queued = Vec::new();
     let mut index = Vec::new();
     for (rec, t) in traced {
@@ -714,6 +737,22 @@ mod tests {
         assert_eq!(base64(b"fo"), "Zm8=");
         assert_eq!(base64(b"foo"), "Zm9v");
         assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+    }
+
+    #[test]
+    fn scenarios_sharing_a_trace_folder_are_found() {
+        let base = Scenario::by_name("loading_free").expect("scenario");
+        let named = |n: &str| {
+            let mut s = base.clone();
+            s.name = n.into();
+            Arc::new(s)
+        };
+        assert_eq!(folder_clash(&[named("a#1"), named("a#2")]), None);
+        let clash = folder_clash(&[named("a#1"), named("a[1"), named("a#1")]);
+        assert_eq!(
+            clash.as_deref(),
+            Some("scenarios `a#1` and `a[1` would share the trace folder `a_1`")
+        );
     }
 
     #[test]
