@@ -60,11 +60,12 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// Write one self-contained HTML page (three.js inside, no network needed) that
-    /// plays the episodes a run traced (`--traces`) in 3D: crane, rope, hook, column,
-    /// obstacles and target, with play, pause, scrub and speed, the swing angle under
-    /// the view, the planners traced on the same target to switch between, and the
-    /// collisions marked where they touched.
+    /// Write one HTML page that plays the episodes a run traced (`--traces`) in 3D.
+    ///
+    /// The page is self-contained (three.js inside, no network needed): crane, rope,
+    /// hook, column, obstacles and target, with play, pause, scrub and speed, the swing
+    /// angle under the view, the planners traced on the same target to switch between,
+    /// and the collisions marked where they touched.
     Replay {
         /// The run's output directory (the one holding traces/).
         dir: PathBuf,
