@@ -129,6 +129,26 @@ fn traces_hold_every_control_step_and_agree_with_the_episode_table() {
         );
         let first = &trace[0];
         assert_eq!(f(first, "time_s"), 0.0);
+        // The rope's three links (3 m): their top ends 1 m apart, the first at the tip.
+        for r in &trace {
+            let at = |p: &str| {
+                [
+                    f(r, &format!("{p}_x_m")),
+                    f(r, &format!("{p}_y_m")),
+                    f(r, &format!("{p}_z_m")),
+                ]
+            };
+            let d = |a: [f64; 3], b: [f64; 3]| {
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            };
+            assert!(
+                d(at("rope1"), at("tip")) < 0.03,
+                "the rope hangs from the tip"
+            );
+            assert!((d(at("rope1"), at("rope2")) - 1.0).abs() < 0.03);
+            assert!((d(at("rope2"), at("rope3")) - 1.0).abs() < 0.03);
+            assert!(!r.contains_key("rope4_x_m"));
+        }
         assert!(
             (f(first, "payload_z_m") - 1.35).abs() < 1e-3,
             "starts on the bed"

@@ -112,6 +112,12 @@ if (shown) {
   check(dp < 2e-3, `payload drawn at the trace's position (${(dp * 1000).toFixed(2)} mm off)`);
   const dh = dist(st.objects.hook.world, vec(row, "hook"));
   check(dh < 2e-3, `hook drawn at the trace's position (${(dh * 1000).toFixed(2)} mm off)`);
+  const links = Object.keys(row).filter((k) => /^rope\d+_x_m$/.test(k)).length;
+  const ropeOff = Array.from({ length: links }, (_, k) => dist(st.objects.rope[k + 1], vec(row, `rope${k + 1}`)));
+  check(
+    links > 0 && st.objects.rope.length === links + 1 && Math.max(...ropeOff) < 2e-3,
+    `the rope drawn through its ${links} links' traced ends (${(Math.max(...ropeOff) * 1000).toFixed(2)} mm off)`,
+  );
   const dt = dist(st.objects.tip.world, vec(row, "tip"));
   check(dt < 0.01, `boom tip from the drawn joints at the trace's tip (${(dt * 1000).toFixed(2)} mm off)`);
 

@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::BenchError;
-use crate::trace::{TRACE_COLUMNS, base64_le, slug};
+use crate::trace::{TRACE_COLUMNS, base64_le, rope_columns, slug};
 
 /// three.js's core module, from the npm package `three` (see assets/three/README.md).
 const THREE_CORE: &str = include_str!("../assets/three/three.core.min.js");
@@ -33,7 +33,8 @@ const APP_CSS: &str = include_str!("../assets/replay/replay.css");
 pub const THREE_VERSION: &str = "0.171.0";
 
 /// The columns of a trace the page reads, in the order of its rows: the numeric ones
-/// of [`TRACE_COLUMNS`] it draws, then `settling` (1 in the placement window).
+/// of [`TRACE_COLUMNS`] it draws, then `settling` (1 in the placement window); the rope
+/// links' columns follow them.
 pub fn page_columns() -> Vec<&'static str> {
     TRACE_COLUMNS
         .iter()
@@ -118,7 +119,12 @@ fn episode_json(
     let scenario = get("scenario").to_string();
     let file = dir.join(get("trace_file"));
     let (header, rows) = read_csv(&file)?;
-    let names = page_columns();
+    let links = (1..)
+        .take_while(|k| header.iter().any(|h| *h == rope_columns(*k)[0]))
+        .count();
+    let rope: Vec<String> = (1..=links).flat_map(rope_columns).collect();
+    let mut names: Vec<&str> = page_columns();
+    names.extend(rope.iter().map(String::as_str));
     let mut cols = Vec::new();
     for &c in &names {
         cols.push(match c {
@@ -207,6 +213,7 @@ fn episode_json(
             "reached_index": reached_at,
             "rows": rows.len(),
             "columns": names,
+            "rope_links": links,
             "data": base64_le(&values, f32::to_le_bytes),
             "plan": plan,
             "trace_file": get("trace_file"),

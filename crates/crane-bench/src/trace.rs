@@ -255,12 +255,23 @@ pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u
     let ev = events(rec, &t.rows);
     let (with, by) = t.collision.clone().unwrap_or_default();
     let n = t.rows.len();
+    let links = t.rows.first().map_or(0, |r| r.rope.len());
+    let header: Vec<String> = TRACE_COLUMNS
+        .iter()
+        .map(|c| (*c).to_string())
+        .chain((1..=links).flat_map(rope_columns))
+        .collect();
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
     csv_bytes(
-        &TRACE_COLUMNS,
+        &header,
         t.rows.iter().zip(ev).enumerate().map(|(i, (r, e))| {
             let q = r.payload_rot;
             let last = i + 1 == n;
-            vec![
+            let rope = r
+                .rope
+                .iter()
+                .flat_map(|p| [num(p.x, 5), num(p.y, 5), num(p.z, 5)]);
+            let fixed = vec![
                 num(r.time_s, 3),
                 r.step.to_string(),
                 if r.settling { "placement" } else { "lift" }.to_string(),
@@ -288,9 +299,15 @@ pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u
                 e.to_string(),
                 if last { with.clone() } else { String::new() },
                 if last { by.clone() } else { String::new() },
-            ]
+            ];
+            fixed.into_iter().chain(rope).collect::<Vec<_>>()
         }),
     )
+}
+
+/// The columns of rope link `k` (from 1 at the tip) in a trace file: its top end.
+pub fn rope_columns(k: usize) -> [String; 3] {
+    ["x", "y", "z"].map(|a| format!("rope{k}_{a}_m"))
 }
 
 /// The bytes of a plan file.

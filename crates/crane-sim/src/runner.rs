@@ -34,7 +34,7 @@ impl TraceSample {
 
 /// One control step of an episode in full: what a replay of the lift, or an analysis
 /// of it, needs (the true state, as [`TraceSample`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TraceRow {
     /// Time since reset (s).
     pub time_s: f64,
@@ -46,6 +46,8 @@ pub struct TraceRow {
     pub tip: DVec3,
     /// Hook (m).
     pub hook: DVec3,
+    /// The top end of each rope link, from the tip down (m).
+    pub rope: Vec<DVec3>,
     /// Payload centre (m).
     pub payload: DVec3,
     /// Payload body orientation (the column's axis is its local x).
@@ -72,6 +74,7 @@ impl TraceRow {
             joints: s.joints,
             tip: s.tip_pos,
             hook: s.hook_pos,
+            rope: env.world().rope_points(),
             payload: s.payload_pos,
             payload_rot: env.payload_rotation(),
             swing_deg: s.swing.angle_rad.to_degrees(),

@@ -430,6 +430,21 @@ impl CraneWorld {
         self.world.bodies[h].linvel().as_dvec3()
     }
 
+    /// The top end of each rope link, from the tip down (world, m): the rope is the
+    /// chain through these points to the hook.
+    pub fn rope_points(&self) -> Vec<DVec3> {
+        let half = (self.link_m * 0.5) as Real;
+        self.rope
+            .iter()
+            .map(|h| {
+                self.world.bodies[*h]
+                    .position()
+                    .transform_point(Vector::Z * half)
+                    .as_dvec3()
+            })
+            .collect()
+    }
+
     /// The point where the rope hangs from the tip, in the world (m).
     pub fn tip(&self) -> DVec3 {
         let b = &self.world.bodies[self.crane_bodies[2]];

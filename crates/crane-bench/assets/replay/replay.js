@@ -172,11 +172,19 @@ function buildScene(name) {
   const hook = new THREE.Mesh(new THREE.SphereGeometry(sc.hook.radius_m, 16, 12), lambert(COLORS.hook));
   hook.name = "hook";
   hook.userData.part = "hook";
-  const rope = new THREE.Mesh(
-    new THREE.CylinderGeometry(1, 1, 1, 8).translate(0, 0.5, 0),
-    lambert(COLORS.rope),
-  );
-  rope.userData.part = "rope";
+  // The rope: a unit cylinder per link (from the tip down to the hook), placed and
+  // scaled each frame.
+  const rope = new THREE.Group();
+  const ropeGeometry = new THREE.CylinderGeometry(1, 1, 1, 8).translate(0, 0.5, 0);
+  const ropeMaterial = lambert(COLORS.rope);
+  rope.segment = (i) => {
+    while (rope.children.length <= i) {
+      const m = new THREE.Mesh(ropeGeometry, ropeMaterial);
+      m.userData.part = "rope";
+      rope.add(m);
+    }
+    return rope.children[i];
+  };
   const sling = new THREE.Line(new THREE.BufferGeometry().setFromPoints([new THREE.Vector3(), new THREE.Vector3()]), new THREE.LineBasicMaterial({ color: COLORS.rope }));
   sling.raycast = () => {};
   root.add(payload, hook, rope, sling);
@@ -257,6 +265,7 @@ function sample(ep, t) {
     hook: [v("hook_x_m"), v("hook_y_m"), v("hook_z_m")],
     payload: [v("payload_x_m"), v("payload_y_m"), v("payload_z_m")],
     quat: q0.slerp(q1, w),
+    rope: Array.from({ length: ep.rope_links || 0 }, (_, i) => [v(`rope${i + 1}_x_m`), v(`rope${i + 1}_y_m`), v(`rope${i + 1}_z_m`)]),
     swing: v("swing_deg"),
     warning: values[near * k + col.warning] > 0.5,
     settling: values[near * k + col.settling] > 0.5,
@@ -302,11 +311,18 @@ function draw() {
   b.hook.position.set(...s.hook);
   const tip = new THREE.Vector3(...s.tip);
   const hook = new THREE.Vector3(...s.hook);
-  const d = hook.clone().sub(tip);
-  const len = d.length();
-  b.rope.position.copy(tip);
-  b.rope.quaternion.setFromUnitVectors(Y, d.clone().normalize());
-  b.rope.scale.set(Math.max(b.sc.rope.radius_m, 0.02), len, Math.max(b.sc.rope.radius_m, 0.02));
+  // The chain through the links' top ends, from the tip to the hook.
+  const chain = [tip, ...s.rope.map((p) => new THREE.Vector3(...p)), hook];
+  const r = Math.max(b.sc.rope.radius_m, 0.02);
+  for (let i = 0; i + 1 < chain.length; i++) {
+    const seg = b.rope.segment(i);
+    const d = chain[i + 1].clone().sub(chain[i]);
+    seg.visible = true;
+    seg.position.copy(chain[i]);
+    seg.quaternion.setFromUnitVectors(Y, d.clone().normalize());
+    seg.scale.set(r, d.length(), r);
+  }
+  for (let i = chain.length - 1; i < b.rope.children.length; i++) b.rope.children[i].visible = false;
   const sp = b.sling.geometry.attributes.position;
   sp.setXYZ(0, hook.x, hook.y, hook.z);
   sp.setXYZ(1, s.payload[0], s.payload[1], s.payload[2]);
@@ -631,6 +647,8 @@ replay.state = () => {
       hook: probe(b.hook, "hook", b.hook.getWorldPosition(tmpA.clone())),
       column: probe(column, "column", colPos),
       tip: { world: tipFk.toArray() },
+      // Where each drawn rope segment starts: the tip, then each link's top end.
+      rope: b.rope.children.filter((m) => m.visible).map((m) => m.getWorldPosition(new THREE.Vector3()).toArray()),
     },
     trace: { tip: s.tip, hook: s.hook, payload: s.payload, swing_deg: s.swing },
     collision: ep.collision,
