@@ -28,7 +28,7 @@ use crane_sim::TraceRow;
 
 use crate::bench::csv;
 use crate::metrics::EpisodeRecord;
-use crate::output::{PendingFiles, num};
+use crate::output::{PendingFiles, csv_bytes, num};
 
 /// Which episodes' traces a run writes (`--traces`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -217,20 +217,6 @@ fn rel(p: &Path) -> String {
         .join("/")
 }
 
-fn csv_bytes<I, R>(header: &[&str], rows: I) -> std::io::Result<Vec<u8>>
-where
-    I: IntoIterator<Item = R>,
-    R: IntoIterator<Item = String>,
-{
-    let mut w = ::csv::Writer::from_writer(Vec::new());
-    w.write_record(header).map_err(std::io::Error::other)?;
-    for r in rows {
-        w.write_record(r).map_err(std::io::Error::other)?;
-    }
-    w.into_inner()
-        .map_err(|e| std::io::Error::other(e.to_string()))
-}
-
 /// What ended the episode at its last row, and what a reach marks: the `event` column.
 fn events(rec: &EpisodeRecord, rows: &[TraceRow]) -> Vec<&'static str> {
     let mut ev = vec![""; rows.len()];
@@ -392,7 +378,10 @@ pub fn add_traces(
     }
     files.add(
         dir.join("index.csv"),
-        csv("traces/index.csv", csv_bytes(&INDEX_COLUMNS, index))?,
+        csv(
+            "traces/index.csv",
+            csv_bytes(&INDEX_COLUMNS, index.into_iter()),
+        )?,
     );
     queued.push(dir.join("index.csv"));
     for s in scenarios {
