@@ -1,9 +1,10 @@
 //! End-to-end tests of the `bench-planners` binary: outputs, determinism, bad input.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-const BIN: &str = env!("CARGO_BIN_EXE_bench-planners");
+mod common;
+use common::{BIN, run, tmp};
 
 /// The columns DESIGN.md requires, in order, at the start of episodes.csv.
 const DESIGN_EPISODE_COLUMNS: [&str; 20] = [
@@ -46,19 +47,6 @@ const DESIGN_SUMMARY_COLUMNS: [&str; 15] = [
     "plan_ms_mean",
     "act_us_mean",
 ];
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bench-planners-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("run bench-planners")
-}
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -358,8 +358,8 @@ fn write_run(
     let mut files = PendingFiles::default();
     let out = &plan.out;
     add_tables(&mut files, out, &records, &summaries)?;
-    if let Some(merged) = shard_traces {
-        for (p, b) in merged {
+    if let Some(joined) = shard_traces {
+        for (p, b) in joined {
             files.add(p, b);
         }
     } else if plan.traces.is_on() {

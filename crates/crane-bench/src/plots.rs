@@ -48,7 +48,7 @@ pub struct PlotError(pub String);
 /// What a drawing function returns.
 pub type PlotResult = Result<(), PlotError>;
 
-fn err<E: std::fmt::Debug>(e: E) -> PlotError {
+pub(crate) fn err<E: std::fmt::Debug>(e: E) -> PlotError {
     PlotError(format!("{e:?}"))
 }
 

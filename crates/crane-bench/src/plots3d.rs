@@ -9,16 +9,12 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::metrics::EpisodeRecord;
-use crate::plots::PlotResult;
+use crate::plots::{PlotResult, err};
 use crate::trace::shape_mesh;
 
 /// Meshes with more triangles than this (a scanned terrain) are left out of the figure:
 /// they would hide the paths and make the SVG large.
 pub const MAX_ITEM_TRIANGLES: usize = 3000;
-
-fn err<E: std::fmt::Debug>(e: E) -> crate::plots::PlotError {
-    crate::plots::PlotError(format!("{e:?}"))
-}
 
 /// A triangle in the world (m) and its fill.
 type Face = ([DVec3; 3], RGBColor);

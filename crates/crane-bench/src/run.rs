@@ -138,7 +138,7 @@ impl Worker<'_> {
                 Err(e) => return EpisodeRecord::error(ids, e.to_string()),
             },
         };
-        let modes = (cfg.timings, cfg.traces.is_on());
+        let modes = (cfg.timings, cfg.traces.may_keep(e));
         let result = catch_unwind(AssertUnwindSafe(|| run_one(env, pair, task, modes)));
         match result {
             Ok((summary, plan_ms, why, full)) => {

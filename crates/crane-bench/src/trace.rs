@@ -80,6 +80,12 @@ impl Traces {
         self != Traces::Off
     }
 
+    /// Whether episode `e` may be traced, before it is known how it ends: only these
+    /// episodes record their rows.
+    pub fn may_keep(self, e: u32) -> bool {
+        self.keeps(e, false)
+    }
+
     /// Whether episode `e`, a success or not, is traced.
     pub fn keeps(self, e: u32, success: bool) -> bool {
         match self {
@@ -223,8 +229,6 @@ fn events(rec: &EpisodeRecord, rows: &[TraceRow]) -> Vec<&'static str> {
     if let Some(i) = rows.iter().position(|r| r.settling) {
         // The row before the window's first is the state at the first reach.
         ev[i.saturating_sub(1)] = "reached";
-    } else if rec.reached && !rows.is_empty() {
-        ev[rows.len() - 1] = "reached";
     }
     if let Some(last) = ev.last_mut() {
         if rec.reached && rows.iter().any(|r| r.settling) {
@@ -234,6 +238,11 @@ fn events(rec: &EpisodeRecord, rows: &[TraceRow]) -> Vec<&'static str> {
         }
     }
     ev
+}
+
+/// A point's three coordinates with `d` decimals.
+fn xyz(p: DVec3, d: usize) -> [String; 3] {
+    [num(p.x, d), num(p.y, d), num(p.z, d)]
 }
 
 /// The bytes of an episode's trace file.
@@ -253,30 +262,21 @@ pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u
         t.rows.iter().zip(ev).enumerate().map(|(i, (r, e))| {
             let q = r.payload_rot;
             let last = i + 1 == n;
-            let rope = r
-                .rope
-                .iter()
-                .flat_map(|p| [num(p.x, 5), num(p.y, 5), num(p.z, 5)]);
-            let fixed = vec![
+            let mut row = vec![
                 num(r.time_s, 3),
                 r.step.to_string(),
                 if r.settling { "placement" } else { "lift" }.to_string(),
                 num(r.joints.slew_rad, 6),
                 num(r.joints.luff_rad, 6),
                 num(r.joints.boom_m, 5),
-                num(r.tip.x, 5),
-                num(r.tip.y, 5),
-                num(r.tip.z, 5),
-                num(r.hook.x, 5),
-                num(r.hook.y, 5),
-                num(r.hook.z, 5),
-                num(r.payload.x, 5),
-                num(r.payload.y, 5),
-                num(r.payload.z, 5),
-                num(q.w, 6),
-                num(q.x, 6),
-                num(q.y, 6),
-                num(q.z, 6),
+            ];
+            row.extend(
+                [r.tip, r.hook, r.payload]
+                    .into_iter()
+                    .flat_map(|p| xyz(p, 5)),
+            );
+            row.extend([q.w, q.x, q.y, q.z].map(|c| num(c, 6)));
+            row.extend([
                 num(r.swing_deg, 4),
                 num(r.swing_xy_deg[0], 4),
                 num(r.swing_xy_deg[1], 4),
@@ -285,8 +285,9 @@ pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u
                 e.to_string(),
                 if last { with.clone() } else { String::new() },
                 if last { by.clone() } else { String::new() },
-            ];
-            fixed.into_iter().chain(rope).collect::<Vec<_>>()
+            ]);
+            row.extend(r.rope.iter().flat_map(|p| xyz(*p, 5)));
+            row
         }),
     )
 }
@@ -303,7 +304,7 @@ pub fn plan_csv(waypoints: &[DVec3]) -> std::io::Result<Vec<u8>> {
         waypoints
             .iter()
             .enumerate()
-            .map(|(i, w)| vec![i.to_string(), num(w.x, 5), num(w.y, 5), num(w.z, 5)]),
+            .map(|(i, w)| std::iter::once(i.to_string()).chain(xyz(*w, 5)).collect()),
     )
 }
 
@@ -325,13 +326,13 @@ pub fn folder_clash(scenarios: &[Arc<Scenario>]) -> Option<String> {
 }
 
 /// Queues the traces of `traced` (records with the trace taken out of each), their
-/// index and each of `scenarios`' scene under `out/traces/`; returns the paths queued.
+/// index and each of `scenarios`' scene under `out/traces/`.
 pub fn add_traces(
     files: &mut PendingFiles,
     out: &Path,
     traced: &[(EpisodeRecord, EpisodeTrace)],
     scenarios: &[Arc<Scenario>],
-) -> Result<Vec<PathBuf>, crate::BenchError> {
+) -> Result<(), crate::BenchError> {
     let dir = out.join("traces");
     if let Some(problem) = folder_clash(scenarios) {
         return Err(crate::BenchError::Request {
@@ -339,42 +340,35 @@ pub fn add_traces(
             problem,
         });
     }
-    let mut queued = Vec::new();
     let mut index = Vec::new();
     for (rec, t) in traced {
         let tp = trace_path(&rec.scenario, &rec.planner, rec.episode, "");
         let pp = trace_path(&rec.scenario, &rec.planner, rec.episode, "_plan");
         files.add(dir.join(&tp), csv("a trace file", trace_csv(rec, t))?);
-        queued.push(dir.join(&tp));
         let plan_file = match &t.plan {
             Some(w) => {
                 files.add(dir.join(&pp), csv("a plan file", plan_csv(w))?);
-                queued.push(dir.join(&pp));
                 rel(&pp)
             }
             None => String::new(),
         };
-        let c = t.contact.unwrap_or(DVec3::NAN);
-        index.push(vec![
+        let mut row = vec![
             rec.scenario.clone(),
             rec.planner.clone(),
             rec.episode.to_string(),
             rec.seed.to_string(),
-            num(rec.target.x, 4),
-            num(rec.target.y, 4),
-            num(rec.target.z, 4),
+        ];
+        row.extend(xyz(rec.target, 4));
+        row.extend([
             rec.outcome.label().to_string(),
             u8::from(rec.success()).to_string(),
             u8::from(rec.reached).to_string(),
             u8::from(rec.placed).to_string(),
             rec.detail.clone(),
-            num(c.x, 4),
-            num(c.y, 4),
-            num(c.z, 4),
-            t.rows.len().to_string(),
-            rel(&tp),
-            plan_file,
         ]);
+        row.extend(xyz(t.contact.unwrap_or(DVec3::NAN), 4));
+        row.extend([t.rows.len().to_string(), rel(&tp), plan_file]);
+        index.push(row);
     }
     files.add(
         dir.join("index.csv"),
@@ -383,13 +377,11 @@ pub fn add_traces(
             csv_bytes(&INDEX_COLUMNS, index.into_iter()),
         )?,
     );
-    queued.push(dir.join("index.csv"));
     for s in scenarios {
         let p = dir.join(slug(&s.name)).join("scene.json");
-        files.add(p.clone(), serde_json::to_vec(&scene_json(s))?);
-        queued.push(p);
+        files.add(p, serde_json::to_vec(&scene_json(s))?);
     }
-    Ok(queued)
+    Ok(())
 }
 
 /// Where an episode stands in a run: scenario, planner, episode.
