@@ -8,6 +8,13 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::scenario::MAX_DURATION_S;
+
+/// The longest actuator delay, in control periods, the value the check has always used:
+/// 50, 5 s at the shipped 0.1 s period, longer than a swing period of the hanging load
+/// (about 4 s) and an eighth of the shipped 40 s episode.
+pub const MAX_DELAY_STEPS: u32 = 50;
+
 /// Wind: a horizontal air velocity, its mean plus gusts from an Ornstein-Uhlenbeck
 /// process per horizontal axis, acting on the payload and the hook by quadratic drag.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
@@ -147,6 +154,12 @@ impl Disturbances {
         if !(w.gust_tau_s > 0.0 && w.gust_tau_s.is_finite()) {
             return bad("wind.gust_tau_s", "must be a positive number");
         }
+        if w.gust_tau_s > MAX_DURATION_S {
+            return Err((
+                "wind.gust_tau_s".to_string(),
+                format!("must be at most {MAX_DURATION_S} s"),
+            ));
+        }
         if !(w.air_density_kg_m3 > 0.0 && w.air_density_kg_m3 < 10.0) {
             return bad("wind.air_density_kg_m3", "must be in (0, 10) kg/m^3");
         }
@@ -164,11 +177,11 @@ impl Disturbances {
                 return bad(f, "must be a probability in [0, 1]");
             }
         }
-        if self.actuators.delay_steps > 50 {
-            return bad(
-                "actuators.delay_steps",
-                "must be at most 50 control periods",
-            );
+        if self.actuators.delay_steps > MAX_DELAY_STEPS {
+            return Err((
+                "actuators.delay_steps".to_string(),
+                format!("must be at most {MAX_DELAY_STEPS} control periods"),
+            ));
         }
         if !(self.actuators.speed_error > -0.9 && self.actuators.speed_error <= 2.0) {
             return bad("actuators.speed_error", "must be in (-0.9, 2]");

@@ -56,6 +56,17 @@ pub enum ScenarioError {
         /// What is wrong with it.
         problem: String,
     },
+    /// A field change (`FIELD=VALUE`, a sweep's or a recipe's) cannot be applied to the
+    /// file's table: the path leads nowhere in it.
+    #[error("{file}: field `{field}`: {source}")]
+    Override {
+        /// The scenario file.
+        file: PathBuf,
+        /// Dotted path of the field that was to be set.
+        field: String,
+        /// Why it cannot be set.
+        source: OverrideError,
+    },
     /// The crane URDF named by the scenario is invalid.
     #[error("{file}: field `crane.urdf`: {source}")]
     Crane {
@@ -71,5 +82,47 @@ pub enum ScenarioError {
         name: String,
         /// The shipped scenario names.
         shipped: Vec<String>,
+    },
+}
+
+/// A field change (`rope.length_m=2.5`, see [`crate::overrides`]) that cannot be read, or
+/// cannot be applied to a scenario file's table. A value the scenario's validator refuses
+/// is not one of these: it is a [`ScenarioError::Invalid`] of the changed file.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum OverrideError {
+    /// The text is not `FIELD=VALUE`.
+    #[error("`{spec}`: expected FIELD=VALUE")]
+    Malformed {
+        /// The text as given.
+        spec: String,
+    },
+    /// The field path is empty or has an empty key (`rope..length_m`).
+    #[error("`{path}`: a field path is keys joined by dots")]
+    BadPath {
+        /// The path as given.
+        path: String,
+    },
+    /// The path's first key is neither in the file nor a section with defaults.
+    #[error("the scenario has no `{key}`")]
+    NoSection {
+        /// The first key of the path.
+        key: String,
+    },
+    /// A table has no such key, or an array no such index or `name`d element.
+    #[error("`{parent}` has no `{key}`")]
+    NoField {
+        /// Dotted path of the table or array that was searched.
+        parent: String,
+        /// The key, index or name not found in it.
+        key: String,
+    },
+    /// The path goes on past a value that is neither a table nor an array
+    /// (`rope.length_m.x`).
+    #[error("`{parent}` has no `{key}`")]
+    NotATable {
+        /// Dotted path of the plain value.
+        parent: String,
+        /// The key the path asks of it.
+        key: String,
     },
 }

@@ -40,10 +40,16 @@ use serde::Deserialize;
 use crate::episode::Task;
 use crate::error::ScenarioError;
 use crate::geometry::SceneKind;
-use crate::scenario::Scenario;
+use crate::scenario::{MAX_COUNT, MAX_LENGTH_M, Scenario};
 
 /// Draws per scene before a family is refused as too crowded.
 pub const MAX_DRAWS: u32 = 200;
+
+/// The most obstacles a family draws into one scene, the value the check has always
+/// used: 50, ten times the shipped families' most (5) between the truck and the target
+/// region, a few metres across. Every drawn obstacle is checked against every other
+/// scene item at each draw.
+pub const MAX_DRAWN_OBSTACLES: u32 = 50;
 
 /// A family file that cannot be read or drawn from.
 #[derive(Debug, thiserror::Error)]
@@ -92,8 +98,77 @@ pub enum FamilyError {
         /// The scene.
         scene: u32,
         /// Why the last draw was refused.
-        last: String,
+        last: Box<DrawError>,
     },
+}
+
+/// Why one draw of a scene was refused (and drawn again, see [`Family::scene`]).
+#[derive(Debug, thiserror::Error)]
+pub enum DrawError {
+    /// A kind was drawn whose `[obstacles.<kind>]` table is missing (the family's check
+    /// refuses such a file, so this is a bug, not a draw to retry).
+    #[error("no [obstacles.{kind}]")]
+    NoKindTable {
+        /// The kind's name in the file (`box`, `cylinder`, `fence`, `mesh`).
+        kind: &'static str,
+    },
+    /// The base scenario's `obstacles` is not an array, so no obstacle can be added.
+    #[error("the base scenario's `obstacles` is not an array of tables")]
+    ObstaclesNotAnArray,
+    /// The drawn scene's table could not be written as TOML.
+    #[error("{0}")]
+    Serialize(#[from] toml::ser::Error),
+    /// The drawn scene is not a valid scenario (an obstacle over the start, a target
+    /// inside an obstacle, ...).
+    #[error(transparent)]
+    Scenario(Box<ScenarioError>),
+    /// A drawn obstacle comes closer than the clearance to the payload at the start or
+    /// anywhere over the target region.
+    #[error("`{item}` is within {clearance_m} m of {what}")]
+    NearPayload {
+        /// The drawn obstacle (`drawn_<i>`).
+        item: String,
+        /// The family's `obstacles.clearance_m`.
+        clearance_m: f64,
+        /// What it is too close to.
+        what: PayloadPlace,
+    },
+    /// A drawn obstacle stands within the clearance of the slew axis, where the
+    /// turntable and column are.
+    #[error("`{item}` stands on the crane")]
+    OnCrane {
+        /// The drawn obstacle.
+        item: String,
+    },
+    /// A drawn obstacle comes closer than the clearance to another obstacle, the truck or
+    /// an environment item.
+    #[error("`{item}` is within {clearance_m} m of `{other}`")]
+    NearItem {
+        /// The drawn obstacle.
+        item: String,
+        /// The family's `obstacles.clearance_m`.
+        clearance_m: f64,
+        /// The scene item it is too close to.
+        other: String,
+    },
+}
+
+/// Where the payload is that a drawn obstacle must keep clear of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PayloadPlace {
+    /// The payload at rest at its start.
+    Start,
+    /// The payload at any corner of the target region.
+    TargetRegion,
+}
+
+impl std::fmt::Display for PayloadPlace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            PayloadPlace::Start => "the payload at the start",
+            PayloadPlace::TargetRegion => "the target region",
+        })
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -274,52 +349,71 @@ impl Family {
             field: field.into(),
             problem,
         };
-        let range = |field: &str, r: [f64; 2], lo: f64| {
-            if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] && r[0] >= lo {
+        let range = |field: &str, r: [f64; 2], lo: f64, hi: f64| {
+            if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] && r[0] >= lo && r[1] <= hi {
                 Ok(())
             } else {
+                let top = if hi.is_finite() {
+                    format!(" <= {hi}")
+                } else {
+                    String::new()
+                };
                 Err(bad(
                     field,
-                    format!("{r:?} must be [low, high] with {lo} <= low <= high"),
+                    format!("{r:?} must be [low, high] with {lo} <= low <= high{top}"),
                 ))
             }
         };
+        let count = |field: &str, n: u32| {
+            if n == 0 {
+                Err(bad(field, "must be at least 1".into()))
+            } else if n > MAX_COUNT {
+                Err(bad(
+                    field,
+                    format!("must be at most {MAX_COUNT}, found {n}"),
+                ))
+            } else {
+                Ok(())
+            }
+        };
         let d = &self.draw;
-        if self.targets == 0 {
-            return Err(bad("targets", "must be at least 1".into()));
-        }
-        if self.scenes == 0 {
-            return Err(bad("scenes", "must be at least 1".into()));
-        }
-        if d.count[0] > d.count[1] || d.count[1] > 50 {
+        count("targets", self.targets)?;
+        count("scenes", self.scenes)?;
+        if d.count[0] > d.count[1] || d.count[1] > MAX_DRAWN_OBSTACLES {
             return Err(bad(
                 "obstacles.count",
-                format!("{:?} must be [low, high] with low <= high <= 50", d.count),
+                format!(
+                    "{:?} must be [low, high] with low <= high <= {MAX_DRAWN_OBSTACLES}",
+                    d.count
+                ),
             ));
         }
         if d.kinds.is_empty() {
             return Err(bad("obstacles.kinds", "name at least one kind".into()));
         }
-        range("obstacles.along", d.along, 0.0)?;
+        range("obstacles.along", d.along, 0.0, f64::INFINITY)?;
         if d.along[1] > 1.0 {
             return Err(bad(
                 "obstacles.along",
                 "fractions of the way are at most 1".into(),
             ));
         }
-        if !(d.across_m[0].is_finite()
-            && d.across_m[1].is_finite()
-            && d.across_m[0] <= d.across_m[1])
-        {
-            return Err(bad(
-                "obstacles.across_m",
-                format!("{:?} must be [low, high]", d.across_m),
-            ));
-        }
+        range(
+            "obstacles.across_m",
+            d.across_m,
+            -MAX_LENGTH_M,
+            MAX_LENGTH_M,
+        )?;
         if !(d.clearance_m >= 0.0 && d.clearance_m.is_finite()) {
             return Err(bad(
                 "obstacles.clearance_m",
                 "must be a non-negative number".into(),
+            ));
+        }
+        if d.clearance_m > MAX_LENGTH_M {
+            return Err(bad(
+                "obstacles.clearance_m",
+                format!("must be at most {MAX_LENGTH_M} m"),
             ));
         }
         for k in &d.kinds {
@@ -342,21 +436,38 @@ impl Family {
                     "obstacles.box.size_min/size_max",
                     [b.size_min[i], b.size_max[i]],
                     0.01,
+                    MAX_LENGTH_M,
                 )?;
             }
-            range("obstacles.box.yaw_deg", b.yaw_deg, -360.0)?;
+            range("obstacles.box.yaw_deg", b.yaw_deg, -360.0, f64::INFINITY)?;
         }
         if let Some(c) = &d.cylinder {
-            range("obstacles.cylinder.radius_m", c.radius_m, 0.01)?;
-            range("obstacles.cylinder.height_m", c.height_m, 0.01)?;
+            range(
+                "obstacles.cylinder.radius_m",
+                c.radius_m,
+                0.01,
+                MAX_LENGTH_M,
+            )?;
+            range(
+                "obstacles.cylinder.height_m",
+                c.height_m,
+                0.01,
+                MAX_LENGTH_M,
+            )?;
         }
         if let Some(f) = &d.fence {
-            range("obstacles.fence.length_m", f.length_m, 0.01)?;
-            range("obstacles.fence.height_m", f.height_m, 0.01)?;
+            range("obstacles.fence.length_m", f.length_m, 0.01, MAX_LENGTH_M)?;
+            range("obstacles.fence.height_m", f.height_m, 0.01, MAX_LENGTH_M)?;
             if !(f.thickness_m > 0.0) {
                 return Err(bad(
                     "obstacles.fence.thickness_m",
                     "must be positive".into(),
+                ));
+            }
+            if !(f.thickness_m <= MAX_LENGTH_M) {
+                return Err(bad(
+                    "obstacles.fence.thickness_m",
+                    format!("must be at most {MAX_LENGTH_M} m"),
                 ));
             }
         }
@@ -372,8 +483,8 @@ impl Family {
                     ));
                 }
             }
-            range("obstacles.mesh.scale", m.scale, 1e-3)?;
-            range("obstacles.mesh.yaw_deg", m.yaw_deg, -360.0)?;
+            range("obstacles.mesh.scale", m.scale, 1e-3, f64::INFINITY)?;
+            range("obstacles.mesh.yaw_deg", m.yaw_deg, -360.0, f64::INFINITY)?;
         }
         Ok(())
     }
@@ -388,8 +499,11 @@ impl Family {
     /// targets' seed (every scene runs the same targets).
     pub fn scene(&self, k: u32) -> Result<Scenario, FamilyError> {
         let mut rng = ChaCha8Rng::seed_from_u64(Task::episode_seed(self.seed ^ SCENE_SALT, k));
-        let mut last = String::new();
-        for _ in 0..MAX_DRAWS {
+        let mut last = match self.try_draw(k, &mut rng) {
+            Ok(s) => return Ok(s),
+            Err(why) => why,
+        };
+        for _ in 1..MAX_DRAWS {
             match self.try_draw(k, &mut rng) {
                 Ok(s) => return Ok(s),
                 Err(why) => last = why,
@@ -398,7 +512,7 @@ impl Family {
         Err(FamilyError::Crowded {
             file: self.source.clone(),
             scene: k,
-            last,
+            last: Box::new(last),
         })
     }
 
@@ -407,7 +521,7 @@ impl Family {
         (0..n).map(|k| self.scene(k)).collect()
     }
 
-    fn try_draw(&self, k: u32, rng: &mut ChaCha8Rng) -> Result<Scenario, String> {
+    fn try_draw(&self, k: u32, rng: &mut ChaCha8Rng) -> Result<Scenario, DrawError> {
         let d = &self.draw;
         let start = self.base.payload.start;
         let goal = self.base.target.center;
@@ -437,7 +551,10 @@ impl Family {
             };
             match kind {
                 Kind::Box => {
-                    let b = d.box_.as_ref().ok_or("no [obstacles.box]")?;
+                    let b = d
+                        .box_
+                        .as_ref()
+                        .ok_or(DrawError::NoKindTable { kind: "box" })?;
                     let size: [f64; 3] =
                         std::array::from_fn(|j| pick(rng, [b.size_min[j], b.size_max[j]]));
                     let yaw = pick(rng, b.yaw_deg);
@@ -447,7 +564,10 @@ impl Family {
                     t.insert("yaw_deg".into(), toml::Value::Float(yaw));
                 }
                 Kind::Cylinder => {
-                    let cy = d.cylinder.as_ref().ok_or("no [obstacles.cylinder]")?;
+                    let cy = d
+                        .cylinder
+                        .as_ref()
+                        .ok_or(DrawError::NoKindTable { kind: "cylinder" })?;
                     let r = pick(rng, cy.radius_m);
                     let h = pick(rng, cy.height_m);
                     t.insert("shape".into(), "cylinder".into());
@@ -456,7 +576,10 @@ impl Family {
                     t.insert("height".into(), toml::Value::Float(h));
                 }
                 Kind::Fence => {
-                    let f = d.fence.as_ref().ok_or("no [obstacles.fence]")?;
+                    let f = d
+                        .fence
+                        .as_ref()
+                        .ok_or(DrawError::NoKindTable { kind: "fence" })?;
                     let len = pick(rng, f.length_m);
                     let h = pick(rng, f.height_m);
                     // Its length across the way: the box's x along `side`.
@@ -466,7 +589,10 @@ impl Family {
                     t.insert("yaw_deg".into(), toml::Value::Float(heading_deg + 90.0));
                 }
                 Kind::Mesh => {
-                    let m = d.mesh.as_ref().ok_or("no [obstacles.mesh]")?;
+                    let m = d
+                        .mesh
+                        .as_ref()
+                        .ok_or(DrawError::NoKindTable { kind: "mesh" })?;
                     let file = &m.files[rng.random_range(0..m.files.len())];
                     let scale = pick(rng, m.scale);
                     let yaw = pick(rng, m.yaw_deg);
@@ -484,7 +610,7 @@ impl Family {
             .entry("obstacles")
             .or_insert_with(|| toml::Value::Array(Vec::new()));
         let toml::Value::Array(list) = obstacles else {
-            return Err("the base scenario's `obstacles` is not an array of tables".into());
+            return Err(DrawError::ObstaclesNotAnArray);
         };
         list.extend(drawn.iter().map(|(_, t)| toml::Value::Table(t.clone())));
         file.insert("name".into(), format!("{}#{k}", self.name).into());
@@ -497,8 +623,9 @@ impl Family {
             "description".into(),
             format!("{}: scene {k}", self.description).into(),
         );
-        let text = toml::to_string(&file).map_err(|e| e.to_string())?;
-        let s = Scenario::from_toml(&text, &self.source).map_err(|e| e.to_string())?;
+        let text = toml::to_string(&file)?;
+        let s = Scenario::from_toml(&text, &self.source)
+            .map_err(|e| DrawError::Scenario(Box::new(e)))?;
         self.check_clear(&s, &drawn)?;
         Ok(s)
     }
@@ -506,7 +633,7 @@ impl Family {
     /// The drawn obstacles keep `clearance_m` from the payload at the start and over the
     /// target region, from the truck, the environment and each other, and from the
     /// crane's slew axis.
-    fn check_clear(&self, s: &Scenario, drawn: &[(String, toml::Table)]) -> Result<(), String> {
+    fn check_clear(&self, s: &Scenario, drawn: &[(String, toml::Table)]) -> Result<(), DrawError> {
         let clear = self.draw.clearance_m;
         let grow = |mut a: parry3d::bounding_volume::Aabb, m: f64| {
             let m = m as f32;
@@ -524,13 +651,13 @@ impl Family {
         let shape = s.payload.shape();
         let payload_at = |p: DVec3| shape.compute_aabb(&s.payload.pose_at(p, s.payload.yaw_rad));
         let mut keep_out = vec![(
-            "the payload at the start".to_string(),
+            PayloadPlace::Start,
             grow(payload_at(s.payload.start), clear),
         )];
         let r = &s.target;
         for (u, v) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
             let p = r.center + DVec3::new(u * r.half_extents[0], v * r.half_extents[1], 0.0);
-            keep_out.push(("the target region".to_string(), grow(payload_at(p), clear)));
+            keep_out.push((PayloadPlace::TargetRegion, grow(payload_at(p), clear)));
         }
         let names: Vec<&str> = drawn.iter().map(|(n, _)| n.as_str()).collect();
         let items: Vec<_> = s
@@ -544,7 +671,11 @@ impl Family {
             let bb = it.shape.compute_aabb(&it.pose);
             for (what, k) in &keep_out {
                 if overlap_xy(&bb, k) {
-                    return Err(format!("`{}` is within {clear} m of {what}", it.name));
+                    return Err(DrawError::NearPayload {
+                        item: it.name.clone(),
+                        clearance_m: clear,
+                        what: *what,
+                    });
                 }
             }
             // The slew axis: the turntable and column stand there.
@@ -554,7 +685,9 @@ impl Family {
                 0.0,
             );
             if (nearest - DVec3::new(axis.x, axis.y, 0.0)).length() < 1.5 + clear {
-                return Err(format!("`{}` stands on the crane", it.name));
+                return Err(DrawError::OnCrane {
+                    item: it.name.clone(),
+                });
             }
             let others = s.scene.items.iter().filter(|o| {
                 o.name != it.name
@@ -564,7 +697,11 @@ impl Family {
             for o in others {
                 let ob = grow(o.shape.compute_aabb(&o.pose), clear);
                 if overlap_xy(&bb, &ob) && bb.mins.z <= ob.maxs.z {
-                    return Err(format!("`{}` is within {clear} m of `{}`", it.name, o.name));
+                    return Err(DrawError::NearItem {
+                        item: it.name.clone(),
+                        clearance_m: clear,
+                        other: o.name.clone(),
+                    });
                 }
             }
         }

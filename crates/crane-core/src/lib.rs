@@ -11,6 +11,7 @@
 //! world frame z up, x forward along the truck, the crane's slew axis at x = y = 0.
 
 pub mod bound;
+pub mod cells;
 pub mod crane;
 pub mod disturbance;
 pub mod episode;
@@ -25,8 +26,8 @@ pub use bound::{TimeBound, joint_min_time, transport_time_lower_bound};
 pub use crane::{Actuator, CraneSpec, IkSolution, JointLimit, JointPos, LinkFrame};
 pub use disturbance::Disturbances;
 pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task};
-pub use error::{CraneError, ScenarioError};
-pub use family::{Family, FamilyError};
+pub use error::{CraneError, OverrideError, ScenarioError};
+pub use family::{DrawError, Family, FamilyError, PayloadPlace};
 pub use geometry::{SceneItem, SceneKind, StaticScene};
 pub use glamx::{DQuat, DVec3};
 pub use overrides::FieldSet;

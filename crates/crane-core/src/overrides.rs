@@ -14,7 +14,7 @@
 
 use std::fmt;
 
-use crate::error::ScenarioError;
+use crate::error::{OverrideError, ScenarioError};
 
 /// One field set to one value (`rope.length_m=2.5`).
 #[derive(Debug, Clone, PartialEq)]
@@ -36,10 +36,12 @@ impl FieldSet {
 
     /// Parses `PATH=VALUE`; the value is read as TOML (`2.5`, `true`, `[1, 2, 0.4]`,
     /// `"x"`) or, when it is not TOML, taken as a string (`everything`).
-    pub fn parse(spec: &str) -> Result<FieldSet, String> {
+    pub fn parse(spec: &str) -> Result<FieldSet, OverrideError> {
         let (path, value) = spec
             .split_once('=')
-            .ok_or_else(|| format!("`{spec}`: expected FIELD=VALUE"))?;
+            .ok_or_else(|| OverrideError::Malformed {
+                spec: spec.to_string(),
+            })?;
         let path = path.trim();
         check_path(path)?;
         Ok(FieldSet::new(path, parse_value(value.trim())))
@@ -67,7 +69,7 @@ impl FieldSet {
     }
 
     /// Sets the field in a scenario file's table.
-    pub fn apply(&self, file: &mut toml::Table) -> Result<(), String> {
+    pub fn apply(&self, file: &mut toml::Table) -> Result<(), OverrideError> {
         let mut root = toml::Value::Table(std::mem::take(file));
         let result = self.set_in(&mut root);
         if let toml::Value::Table(t) = root {
@@ -76,9 +78,15 @@ impl FieldSet {
         result
     }
 
-    fn set_in(&self, root: &mut toml::Value) -> Result<(), String> {
+    fn set_in(&self, root: &mut toml::Value) -> Result<(), OverrideError> {
+        // A path made with `FieldSet::new` has not been checked yet.
+        check_path(&self.path)?;
         let segs: Vec<&str> = self.path.split('.').collect();
-        let (last, parents) = segs.split_last().ok_or("empty field path")?;
+        let Some((last, parents)) = segs.split_last() else {
+            return Err(OverrideError::BadPath {
+                path: self.path.clone(),
+            });
+        };
         let mut here = root;
         for (i, seg) in parents.iter().enumerate() {
             // A section the file leaves at its defaults can still be set: a disturbance
@@ -99,7 +107,7 @@ impl FieldSet {
                     t.insert((*seg).to_string(), toml::Value::Table(table));
                 }
             }
-            here = child(here, seg).ok_or_else(|| missing(&segs[..i].join("."), seg))?;
+            here = step(here, &segs[..i], seg)?;
         }
         if let toml::Value::Table(t) = here
             && !t.contains_key(*last)
@@ -107,7 +115,7 @@ impl FieldSet {
             t.insert((*last).to_string(), self.value.clone());
             return Ok(());
         }
-        let slot = child(here, last).ok_or_else(|| missing(&parents.join("."), last))?;
+        let slot = step(here, parents, last)?;
         *slot = coerce(slot, self.value.clone());
         Ok(())
     }
@@ -145,18 +153,20 @@ pub fn apply_all(
             })?;
     for s in sets {
         s.apply(&mut table)
-            .map_err(|problem| ScenarioError::Invalid {
+            .map_err(|source| ScenarioError::Override {
                 file: file.to_path_buf(),
                 field: s.path.clone(),
-                problem,
+                source,
             })?;
     }
     Ok(toml::to_string(&table).expect("a TOML table serialises"))
 }
 
-fn check_path(path: &str) -> Result<(), String> {
+fn check_path(path: &str) -> Result<(), OverrideError> {
     if path.is_empty() || path.split('.').any(str::is_empty) {
-        return Err(format!("`{path}`: a field path is keys joined by dots"));
+        return Err(OverrideError::BadPath {
+            path: path.to_string(),
+        });
     }
     Ok(())
 }
@@ -189,12 +199,23 @@ fn child<'a>(v: &'a mut toml::Value, seg: &str) -> Option<&'a mut toml::Value> {
     }
 }
 
-fn missing(walked: &str, seg: &str) -> String {
-    if walked.is_empty() {
-        format!("the scenario has no `{seg}`")
-    } else {
-        format!("`{walked}` has no `{seg}`")
-    }
+/// [`child`] of `v`, reached by the keys `walked`, or why there is none.
+fn step<'a>(
+    v: &'a mut toml::Value,
+    walked: &[&str],
+    seg: &str,
+) -> Result<&'a mut toml::Value, OverrideError> {
+    let searchable = matches!(v, toml::Value::Table(_) | toml::Value::Array(_));
+    child(v, seg).ok_or_else(|| {
+        let (parent, key) = (walked.join("."), seg.to_string());
+        if walked.is_empty() {
+            OverrideError::NoSection { key }
+        } else if searchable {
+            OverrideError::NoField { parent, key }
+        } else {
+            OverrideError::NotATable { parent, key }
+        }
+    })
 }
 
 /// A whole number where the file has a float becomes a float (`2` for `2.0`).

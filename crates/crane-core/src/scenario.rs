@@ -113,6 +113,43 @@ fn yes() -> bool {
     true
 }
 
+// ---------------------------------------------------------------- bounds
+
+/// The longest duration a scenario or a family may give (s): an hour, 90 times the
+/// shipped 40 s episode (`max_steps * control_period_s`) and 720 times its 5 s settling
+/// window, so a longer value is a slip (a unit, an exponent), not a plan. Without it
+/// `success.settle_s = 1e308` turns into `u32::MAX` control steps of settling, an
+/// episode that never ends.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
+/// The most of anything a scenario or a family counts (evaluation episodes, control steps
+/// of an episode, scenes, targets per scene): a million, 10,000 times the shipped 100
+/// episodes. A million episodes of the shipped 400 steps are 4e8 environment steps, half
+/// a day of physics alone on one core at the ~10,000 steps/s crane-sim measures.
+pub const MAX_COUNT: u32 = 1_000_000;
+
+/// The most physics substeps per control period. The shipped scenarios take 6 (1/60 s),
+/// and crane-sim's solver table goes up to 12; 1000 substeps of the shipped 0.1 s period
+/// are 0.1 ms steps, far finer than any setting measured there.
+pub const MAX_PHYSICS_SUBSTEPS: u32 = 1000;
+
+/// The most rigid links of the hoist rope, the value the validator has always used. The
+/// shipped rope has 3; the simulation's stretch grows with the links against the
+/// payload's mass (8 links already need twice the substeps to stay within 1 %,
+/// crane-sim's solver table), and each link is one more rigid body and joint in every
+/// physics step.
+pub const MAX_ROPE_LINKS: u32 = 64;
+
+/// The most lidar rays (azimuths times rings, plus the down ray): 10,000, 270 times the
+/// shipped lidar's 37 and a ray per degree of azimuth on 27 rings. Every ray is cast
+/// against the scene at every control step, so the cost grows with the count.
+pub const MAX_LIDAR_RAYS: u64 = 10_000;
+
+/// The longest length a scenario or a family may give (m): a kilometre, some eighty
+/// times the crane's reach of about 12 m. A length typed in millimetres (a 3000 m rope)
+/// is refused by it.
+pub const MAX_LENGTH_M: f64 = 1000.0;
+
 // ---------------------------------------------------------------- validated types
 
 /// The planners' tables a scenario may hold (`[planners.mpc]`, ...), each read and
@@ -641,6 +678,16 @@ impl Scenario {
     }
 }
 
+/// A number as an error shows it: plainly (`2.5`), or with an exponent when it is very
+/// large or small (`1e308`, not 309 digits).
+fn show(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e9).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 /// `a=1, b=2`.
 pub fn show_sets(sets: &[FieldSet]) -> String {
     sets.iter()
@@ -666,7 +713,52 @@ impl Validator<'_> {
         if x > 0.0 && x.is_finite() {
             Ok(x)
         } else {
-            Err(self.err(field, format!("must be a positive number, found {x}")))
+            Err(self.err(
+                field,
+                format!("must be a positive number, found {}", show(x)),
+            ))
+        }
+    }
+
+    /// A positive number no larger than `max` (in `unit`).
+    fn at_most(&self, field: &str, x: f64, max: f64, unit: &str) -> Result<f64, ScenarioError> {
+        let x = self.positive(field, x)?;
+        if x <= max {
+            Ok(x)
+        } else {
+            Err(self.err(
+                field,
+                format!("must be at most {max} {unit}, found {}", show(x)),
+            ))
+        }
+    }
+
+    /// A positive length, at most [`MAX_LENGTH_M`].
+    fn length(&self, field: &str, x: f64) -> Result<f64, ScenarioError> {
+        self.at_most(field, x, MAX_LENGTH_M, "m")
+    }
+
+    /// A positive duration, at most [`MAX_DURATION_S`].
+    fn duration(&self, field: &str, x: f64) -> Result<f64, ScenarioError> {
+        self.at_most(field, x, MAX_DURATION_S, "s")
+    }
+
+    /// A count from 1 to `max`.
+    fn count(&self, field: &str, n: u32, max: u32) -> Result<u32, ScenarioError> {
+        if n == 0 {
+            Err(self.err(field, "must be at least 1"))
+        } else if n > max {
+            Err(self.err(field, format!("must be at most {max}, found {n}")))
+        } else {
+            Ok(n)
+        }
+    }
+
+    /// Every value finite (not NaN, not infinite).
+    fn finite(&self, field: &str, xs: &[f64]) -> Result<(), ScenarioError> {
+        match xs.iter().find(|x| !x.is_finite()) {
+            Some(x) => Err(self.err(field, format!("must be a finite number, found {x}"))),
+            None => Ok(()),
         }
     }
 
@@ -682,9 +774,7 @@ impl Validator<'_> {
         if f.name.trim().is_empty() {
             return Err(self.err("name", "must not be empty"));
         }
-        if f.episodes == 0 {
-            return Err(self.err("episodes", "must be at least 1"));
-        }
+        self.count("episodes", f.episodes, MAX_COUNT)?;
         let urdf = self.resolve(&f.crane.urdf);
         if !urdf.is_file() {
             return Err(self.err(
@@ -696,44 +786,78 @@ impl Validator<'_> {
             file: self.path.to_path_buf(),
             source,
         })?;
-        self.positive("rope.length_m", f.rope.length_m)?;
-        self.positive("rope.radius_m", f.rope.radius_m)?;
+        self.length("rope.length_m", f.rope.length_m)?;
+        self.length("rope.radius_m", f.rope.radius_m)?;
         self.positive("rope.mass_per_m_kg", f.rope.mass_per_m_kg)?;
-        if !(1..=64).contains(&f.rope.links) {
-            return Err(self.err(
-                "rope.links",
-                format!("must be 1..=64, found {}", f.rope.links),
-            ));
-        }
+        self.count("rope.links", f.rope.links, MAX_ROPE_LINKS)?;
         self.positive("hook.mass_kg", f.hook.mass_kg)?;
-        self.positive("hook.radius_m", f.hook.radius_m)?;
+        self.length("hook.radius_m", f.hook.radius_m)?;
         if !(f.hook.sling_m >= 0.0) {
             return Err(self.err("hook.sling_m", "must not be negative"));
         }
-        self.positive("payload.length_m", f.payload.length_m)?;
-        self.positive("payload.radius_m", f.payload.radius_m)?;
-        self.positive("payload.mass_kg", f.payload.mass_kg)?;
-        let l = &f.limits;
-        self.positive("limits.control_period_s", l.control_period_s)?;
-        if l.physics_substeps == 0 {
-            return Err(self.err("limits.physics_substeps", "must be at least 1"));
+        if !(f.hook.sling_m <= MAX_LENGTH_M) {
+            return Err(self.err(
+                "hook.sling_m",
+                format!(
+                    "must be at most {MAX_LENGTH_M} m, found {}",
+                    show(f.hook.sling_m)
+                ),
+            ));
         }
-        if l.max_steps == 0 {
-            return Err(self.err("limits.max_steps", "must be at least 1"));
+        self.length("payload.length_m", f.payload.length_m)?;
+        self.length("payload.radius_m", f.payload.radius_m)?;
+        self.positive("payload.mass_kg", f.payload.mass_kg)?;
+        self.finite("payload.start", &f.payload.start)?;
+        self.finite("payload.yaw_deg", &[f.payload.yaw_deg])?;
+        let l = &f.limits;
+        self.duration("limits.control_period_s", l.control_period_s)?;
+        self.count(
+            "limits.physics_substeps",
+            l.physics_substeps,
+            MAX_PHYSICS_SUBSTEPS,
+        )?;
+        self.count("limits.max_steps", l.max_steps, MAX_COUNT)?;
+        let episode_s = f64::from(l.max_steps) * l.control_period_s;
+        if episode_s > MAX_DURATION_S {
+            return Err(self.err(
+                "limits.max_steps",
+                format!(
+                    "the episode, max_steps * control_period_s = {} s, must be at most \
+                     {MAX_DURATION_S} s",
+                    show(episode_s)
+                ),
+            ));
         }
         if !(l.theta_thr_deg > 0.0 && l.theta_thr_deg < 90.0) {
             return Err(self.err("limits.theta_thr_deg", "must be in (0, 90) degrees"));
         }
-        self.positive("limits.reach_tol_m", l.reach_tol_m)?;
-        self.positive("limits.max_tip_step_m", l.max_tip_step_m)?;
+        self.length("limits.reach_tol_m", l.reach_tol_m)?;
+        self.length("limits.max_tip_step_m", l.max_tip_step_m)?;
         let w = &f.success;
-        self.positive("success.placement_tol_m", w.placement_tol_m)?;
-        self.positive("success.settle_s", w.settle_s)?;
+        self.length("success.placement_tol_m", w.placement_tol_m)?;
+        self.duration("success.settle_s", w.settle_s)?;
         self.positive("success.max_residual_swing_deg", w.max_residual_swing_deg)?;
         self.positive("success.max_payload_speed_m_s", w.max_payload_speed_m_s)?;
-        self.positive("lidar.range_m", f.lidar.range_m)?;
+        self.length("lidar.range_m", f.lidar.range_m)?;
         if f.lidar.azimuths == 0 && !f.lidar.down_ray {
             return Err(self.err("lidar.azimuths", "the lidar needs at least one ray"));
+        }
+        if let Some(e) = f.lidar.elevations_deg.iter().find(|e| !(e.abs() <= 90.0)) {
+            return Err(self.err(
+                "lidar.elevations_deg",
+                format!("each must be within +-90 degrees, found {}", show(*e)),
+            ));
+        }
+        let rays = u64::from(f.lidar.azimuths) * f.lidar.elevations_deg.len() as u64
+            + u64::from(f.lidar.down_ray);
+        if rays > MAX_LIDAR_RAYS {
+            return Err(self.err(
+                "lidar.azimuths",
+                format!(
+                    "the lidar casts azimuths * rings{} = {rays} rays, at most {MAX_LIDAR_RAYS}",
+                    if f.lidar.down_ray { " + 1" } else { "" }
+                ),
+            ));
         }
         if let Err((field, problem)) = f.reward.check() {
             return Err(self.err(&field, problem));
@@ -759,6 +883,18 @@ impl Validator<'_> {
         if f.target.half_extents.iter().any(|h| !(*h >= 0.0)) {
             return Err(self.err("target.half_extents", "must not be negative"));
         }
+        if let Some(h) = f
+            .target
+            .half_extents
+            .iter()
+            .find(|h| !(**h <= MAX_LENGTH_M))
+        {
+            return Err(self.err(
+                "target.half_extents",
+                format!("each must be at most {MAX_LENGTH_M} m, found {}", show(*h)),
+            ));
+        }
+        self.finite("target.center", &f.target.center)?;
 
         let mut items = Vec::new();
         for (i, o) in f.obstacles.iter().enumerate() {
@@ -835,8 +971,10 @@ impl Validator<'_> {
                 size,
                 yaw_deg,
             } => {
+                self.finite(&format!("{field}.center"), center)?;
+                self.finite(&format!("{field}.yaw_deg"), &[*yaw_deg])?;
                 for (k, s) in size.iter().enumerate() {
-                    self.positive(&format!("{field}.size[{k}]"), *s)?;
+                    self.length(&format!("{field}.size[{k}]"), *s)?;
                 }
                 let shape = SharedShape::cuboid(
                     (size[0] * 0.5) as f32,
@@ -852,8 +990,9 @@ impl Validator<'_> {
                 radius,
                 height,
             } => {
-                self.positive(&format!("{field}.radius"), *radius)?;
-                self.positive(&format!("{field}.height"), *height)?;
+                self.finite(&format!("{field}.center"), center)?;
+                self.length(&format!("{field}.radius"), *radius)?;
+                self.length(&format!("{field}.height"), *height)?;
                 let pose = Pose3::from_parts(DVec3::from_array(*center).as_vec3(), z_axis_fix());
                 (name, z_cylinder(*radius, height * 0.5), pose)
             }
@@ -866,6 +1005,8 @@ impl Validator<'_> {
                 lidar_visible: visible,
             } => {
                 lidar_visible = *visible;
+                self.finite(&format!("{field}.position"), position)?;
+                self.finite(&format!("{field}.yaw_deg"), &[*yaw_deg])?;
                 self.positive(&format!("{field}.scale"), *scale)?;
                 let full = self.resolve(file);
                 if !full.is_file() {

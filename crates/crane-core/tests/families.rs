@@ -107,3 +107,48 @@ fn bad_families_are_refused_naming_the_field() {
     let m = crowded.scene(0).unwrap_err().to_string();
     assert!(m.contains("no valid scene"), "{m}");
 }
+
+/// Why the last draw of a crowded scene was refused is a typed error, shown as before.
+#[test]
+fn a_crowded_scene_says_why_its_last_draw_was_refused() {
+    use crane_core::{DrawError, PayloadPlace};
+
+    // Boxes too wide to stand anywhere between the truck and the target region.
+    let crowded = family(
+        &(OK.replace("size_min = [0.5, 0.5, 0.5]", "size_min = [6.0, 6.0, 1.0]")
+            .replace("size_max = [1.0, 1.0, 1.0]", "size_max = [7.0, 7.0, 1.0]")
+            .replace("count = [1, 2]", "count = [1, 1]")
+            // A length of its own: the helper names the file by it, and tests run at once.
+            + "# one box, typed errors\n"),
+    )
+    .unwrap();
+    let err = crowded.scene(0).unwrap_err();
+    let msg = err.to_string();
+    let FamilyError::Crowded { scene, last, .. } = err else {
+        panic!("not crowded: {msg}")
+    };
+    assert_eq!(scene, 0);
+    let why = last.to_string();
+    assert!(msg.contains(&format!("(last: {why})")), "{msg}");
+    match *last {
+        DrawError::NearPayload {
+            item,
+            clearance_m,
+            what,
+        } => {
+            assert_eq!(item, "drawn_0");
+            assert_eq!(clearance_m, 0.5);
+            let place = match what {
+                PayloadPlace::Start => "the payload at the start",
+                PayloadPlace::TargetRegion => "the target region",
+            };
+            assert_eq!(why, format!("`drawn_0` is within 0.5 m of {place}"));
+        }
+        DrawError::NearItem { item, other, .. } => {
+            assert_eq!(why, format!("`{item}` is within 0.5 m of `{other}`"));
+        }
+        DrawError::OnCrane { item } => assert_eq!(why, format!("`{item}` stands on the crane")),
+        DrawError::Scenario(e) => assert_eq!(why, e.to_string()),
+        other => panic!("unexpected: {other}"),
+    }
+}

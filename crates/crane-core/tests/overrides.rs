@@ -129,3 +129,99 @@ fn sections_a_file_leaves_out_can_be_set_and_typos_are_refused() {
         assert!(err.contains(names), "{set}: {err}");
     }
 }
+
+/// Each way a field change can fail is its own variant, and shows the message the CLI
+/// has always printed.
+#[test]
+fn a_change_that_cannot_be_applied_is_a_typed_error_with_the_old_message() {
+    use crane_core::OverrideError;
+
+    let e = FieldSet::parse("rope.length_m").expect_err("no `=`");
+    assert_eq!(
+        e,
+        OverrideError::Malformed {
+            spec: "rope.length_m".into()
+        }
+    );
+    assert_eq!(e.to_string(), "`rope.length_m`: expected FIELD=VALUE");
+    for path in ["rope..length_m", ".rope", "rope.", ""] {
+        let e = FieldSet::parse(&format!("{path}=1")).expect_err(path);
+        assert_eq!(e, OverrideError::BadPath { path: path.into() });
+        assert_eq!(
+            e.to_string(),
+            format!("`{path}`: a field path is keys joined by dots")
+        );
+    }
+    // A field set made without parsing is checked when applied.
+    let mut t = toml::Table::new();
+    let e = FieldSet::new("a..b", toml::Value::Integer(1))
+        .apply(&mut t)
+        .expect_err("empty key");
+    assert!(matches!(e, OverrideError::BadPath { .. }), "{e}");
+
+    for (set, want, shown) in [
+        (
+            "nope.x=1",
+            OverrideError::NoSection { key: "nope".into() },
+            "the scenario has no `nope`",
+        ),
+        (
+            "obstacles.wall.size.2=1",
+            OverrideError::NoField {
+                parent: "obstacles".into(),
+                key: "wall".into(),
+            },
+            "`obstacles` has no `wall`",
+        ),
+        (
+            "target.center.7=1",
+            OverrideError::NoField {
+                parent: "target.center".into(),
+                key: "7".into(),
+            },
+            "`target.center` has no `7`",
+        ),
+        (
+            "rope.length_m.x=1",
+            OverrideError::NotATable {
+                parent: "rope.length_m".into(),
+                key: "x".into(),
+            },
+            "`rope.length_m` has no `x`",
+        ),
+    ] {
+        let err = load(&[set]).expect_err(set);
+        let msg = err.to_string();
+        let ScenarioError::Override { field, source, .. } = err else {
+            panic!("{set}: not an override error: {msg}")
+        };
+        assert_eq!(field, set.split('=').next().unwrap(), "{set}");
+        assert_eq!(source, want, "{set}");
+        assert_eq!(source.to_string(), shown, "{set}");
+        // The whole message: file, field, problem, as before the errors were typed.
+        assert!(
+            msg.ends_with(&format!(": field `{field}`: {shown}")) && msg.contains(".toml"),
+            "{set}: {msg}"
+        );
+    }
+    // A value the validator refuses is the validator's error, not an override's.
+    let err = load(&["rope.length_m=-1"]).expect_err("negative");
+    assert!(
+        matches!(&err, ScenarioError::Invalid { field, .. } if field == "rope.length_m"),
+        "{err}"
+    );
+}
+
+/// `FieldSet::parse` stays usable where a `String` error was: as a clap value parser
+/// (`--set`), whose error must convert into a boxed `Error + Send + Sync`, and with
+/// `map_err(|e| e.to_string())`.
+#[test]
+fn the_parse_error_converts_as_clap_and_callers_need() {
+    fn boxed<E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>>(e: E) -> String {
+        e.into().to_string()
+    }
+    let e = FieldSet::parse("x").unwrap_err();
+    assert_eq!(boxed(e.clone()), e.to_string());
+    let as_string: Result<FieldSet, String> = FieldSet::parse("x").map_err(|e| e.to_string());
+    assert_eq!(as_string.unwrap_err(), "`x`: expected FIELD=VALUE");
+}

@@ -1,25 +1,103 @@
 //! Shipped scenarios load; bad scenario files are refused with errors naming file and field.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use crane_core::{Scenario, ScenarioError};
+use crane_core::{Family, Scenario, ScenarioError, TaskKind};
 
-const SHIPPED: [&str; 5] = [
-    "loading_free",
-    "loading_lidar",
-    "loading_fence",
-    "unloading_free",
-    "unloading_fence",
-];
+/// The `.toml` files of `dir`, sorted.
+fn toml_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
+}
 
+fn stem(p: &Path) -> String {
+    p.file_stem().unwrap().to_string_lossy().into_owned()
+}
+
+/// The repository's `scenarios/` directory, found from this crate, not from the code
+/// under test.
+fn repo_scenarios() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+}
+
+/// Every `.toml` file of `scenarios/` loads and validates, by path and by name.
 #[test]
-fn shipped_scenarios_load_and_validate() {
-    for name in SHIPPED {
-        let s = Scenario::by_name(name).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert_eq!(s.name, name);
-        assert!(s.scene.items.iter().any(|i| i.name == "ground"));
-        assert!(s.scene.items.iter().any(|i| i.name == "timber_structure"));
+fn every_shipped_scenario_loads_and_validates() {
+    let files = toml_files(&repo_scenarios());
+    // The eight shipped when this test was written: loading and unloading, each free,
+    // with a fence, a desk (lidar) and tripods. More may come; none may vanish unseen.
+    assert!(files.len() >= 8, "only {} scenario files", files.len());
+    let names: Vec<String> = files.iter().map(|p| stem(p)).collect();
+    let mut sorted = names.clone();
+    sorted.sort();
+    assert_eq!(
+        Scenario::shipped_names(),
+        sorted,
+        "the shipped names are the files"
+    );
+    let mut loaded = 0;
+    for (file, name) in files.iter().zip(&names) {
+        let s = Scenario::load(file).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(&s.name, name, "{}: its name is its file's", file.display());
+        let kind = if name.starts_with("unloading_") {
+            TaskKind::Unloading
+        } else {
+            assert!(name.starts_with("loading_"), "{name}");
+            TaskKind::Loading
+        };
+        assert_eq!(s.task, kind, "{name}");
+        assert!(s.episodes >= 1, "{name}");
+        assert!(s.scene.items.iter().any(|i| i.name == "ground"), "{name}");
+        assert!(
+            s.scene.items.iter().any(|i| i.name == "timber_structure"),
+            "{name}"
+        );
+        assert!(s.overrides.is_empty(), "{name}");
+        // The same by name.
+        let by_name = Scenario::by_name(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(by_name.name, s.name);
+        assert_eq!(by_name.payload, s.payload);
+        loaded += 1;
     }
+    assert_eq!(loaded, files.len());
+    for name in [
+        "loading_free",
+        "loading_lidar",
+        "loading_fence",
+        "loading_tripods",
+        "unloading_free",
+        "unloading_lidar",
+        "unloading_fence",
+        "unloading_tripods",
+    ] {
+        assert!(names.iter().any(|n| n == name), "{name} is missing");
+    }
+}
+
+/// Every `.toml` file of `scenarios/families/` loads as a family and draws its first
+/// scene.
+#[test]
+fn every_shipped_family_loads_and_draws() {
+    let dir = repo_scenarios().join("families");
+    let files = toml_files(&dir);
+    assert!(files.len() >= 2, "only {} family files", files.len());
+    let mut loaded = 0;
+    for file in &files {
+        let name = stem(file);
+        let f = Family::load(file).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(f.name, name, "{}: its name is its file's", file.display());
+        assert!(f.scenes >= 1 && f.targets >= 1, "{name}");
+        let s = f.scene(0).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(s.name, format!("{name}#0"));
+        assert_eq!(s.task, f.base().task, "{name}");
+        loaded += 1;
+    }
+    assert_eq!(loaded, files.len());
 }
 
 /// A shipped file with one edit applied, written beside the shipped assets so that
