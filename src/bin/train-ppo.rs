@@ -117,8 +117,8 @@ fn main() -> ExitCode {
             s.reach_tol_m,
             s.from_step,
             match s.by {
-                crane_ppo::train::StageEnd::Success => "success rate reached",
-                crane_ppo::train::StageEnd::Steps => "stage step limit",
+                crane_ppo::StageEnd::Success => "success rate reached",
+                crane_ppo::StageEnd::Steps => "stage step limit",
             }
         )),
         TrainEvent::Checkpoint(_) => {}
@@ -172,7 +172,7 @@ fn main() -> ExitCode {
 fn resolve(args: &Args) -> Result<(crane_ppo::LoadedRecipe, u64, PathBuf), String> {
     let stored = match &args.resume {
         Some(p) if p.is_dir() => {
-            let found = crane_ppo::train::last_checkpoint(p).map_err(|e| e.to_string())?;
+            let found = crane_ppo::last_checkpoint(p).map_err(|e| e.to_string())?;
             Some((found.checkpoint, p.clone()))
         }
         Some(p) => Some((

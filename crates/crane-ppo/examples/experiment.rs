@@ -253,7 +253,7 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
                 .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
             println!(
                 "episode {i}: {} after {} steps; target {:.2?}; payload at {:.2?}, highest z {top:.2}, nearest {near:.2} m at {near_t:.1} s",
-                r.outcome, r.steps, target, last.payload
+                r.outcome, r.metrics.steps, target, last.payload
             );
             if let Some(k) = exp.trace_every {
                 for t in r.trace.iter().step_by(k.max(1)) {
@@ -272,10 +272,10 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
             }
         }
         *outcomes.entry(r.outcome.to_string()).or_default() += 1;
-        errors.push(r.final_error_m);
+        errors.push(r.metrics.final_error_m);
         if r.outcome.is_success() {
-            times.push(r.time_s);
-            swings.push(r.max_swing_deg);
+            times.push(r.metrics.time_s);
+            swings.push(r.metrics.max_swing_deg);
         }
     }
     let median = |v: &mut Vec<f64>| {

@@ -23,9 +23,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::PpoError;
 use crate::config::PpoConfig;
-use crate::crane::EnvInfo;
+use crate::error::PpoError;
+use crate::layout::{EnvInfo, LayoutInfo};
 use crate::norm::{RewardScaler, RunningNorm};
 use crate::recipe::Recipe;
 use crate::resume::RunState;
@@ -38,16 +38,6 @@ pub const MAGIC: &[u8; 10] = b"CRANE-PPO\n";
 /// of those versions, and no recipe, and 3, without the run state). Bump it whenever the header, the sections, the network or the observation layouts
 /// change meaning.
 pub const FORMAT_VERSION: u32 = 4;
-
-/// Which observation vector a policy reads: a name and a length.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LayoutInfo {
-    /// Name of the layout (`paper`, `extended`, or a test task's name).
-    pub name: String,
-    /// Number of components.
-    pub len: usize,
-}
 
 /// How far a run got.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -154,14 +144,11 @@ fn take_section<'a>(bytes: &mut &'a [u8], what: &str, path: &Path) -> Result<&'a
 impl Checkpoint {
     /// The file's bytes.
     pub fn to_bytes(&self) -> Result<Vec<u8>, PpoError> {
-        let header = toml::to_string(&self.meta)
-            .map_err(|e| PpoError::Checkpoint(format!("header: {e}")))?;
+        let header = toml::to_string(&self.meta).map_err(|e| PpoError::codec("header", e))?;
         let opt: &[u8] = self.optimizer.as_deref().unwrap_or(&[]);
         let avg: &[u8] = self.averaged.as_deref().unwrap_or(&[]);
         let run = match &self.run_state {
-            Some(r) => {
-                toml::to_string(r).map_err(|e| PpoError::Checkpoint(format!("run state: {e}")))?
-            }
+            Some(r) => toml::to_string(r).map_err(|e| PpoError::codec("run state", e))?,
             None => String::new(),
         };
         let mut out = Vec::with_capacity(
@@ -317,4 +304,76 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PpoError> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io)
+}
+
+/// The step count in a checkpoint file's name (`step_<N>.ppo`).
+fn checkpoint_step(path: &Path) -> Option<u64> {
+    path.file_name()?
+        .to_str()?
+        .strip_prefix("step_")?
+        .strip_suffix(".ppo")?
+        .parse()
+        .ok()
+}
+
+/// A checkpoint found to resume from.
+#[derive(Debug)]
+pub struct Found {
+    /// Its file.
+    pub path: PathBuf,
+    /// The checkpoint.
+    pub checkpoint: Checkpoint,
+    /// Newer checkpoints refused on the way, newest first: (file, why).
+    pub refused: Vec<(PathBuf, String)>,
+}
+
+/// The newest checkpoint of the run directory `run_dir` (in its `checkpoints/`) that
+/// loads, is of this version's format and holds a run state, and every newer one refused
+/// on the way, newest first, with why.
+pub fn last_checkpoint(run_dir: &Path) -> Result<Found, PpoError> {
+    let dir = run_dir.join("checkpoints");
+    let mut files: Vec<(u64, PathBuf)> = std::fs::read_dir(&dir)
+        .map_err(|source| PpoError::Io {
+            path: dir.clone(),
+            source,
+        })?
+        .flatten()
+        .map(|e| e.path())
+        .filter_map(|p| checkpoint_step(&p).map(|k| (k, p)))
+        .collect();
+    files.sort();
+    let mut refused = Vec::new();
+    for (_, path) in files.into_iter().rev() {
+        match Checkpoint::load(&path) {
+            Ok(c) if c.meta.format_version != FORMAT_VERSION => refused.push((
+                path,
+                format!(
+                    "format version {}, this version writes {FORMAT_VERSION}",
+                    c.meta.format_version
+                ),
+            )),
+            Ok(c) if c.run_state.is_none() => {
+                refused.push((path, "holds no run state".to_string()));
+            }
+            Ok(checkpoint) => {
+                return Ok(Found {
+                    path,
+                    checkpoint,
+                    refused,
+                });
+            }
+            Err(e) => refused.push((path, e.to_string())),
+        }
+    }
+    Err(PpoError::Config {
+        field: "resume".into(),
+        problem: format!(
+            "no complete checkpoint of this version in {}{}",
+            dir.display(),
+            refused
+                .iter()
+                .map(|(p, why)| format!("; {}: {why}", p.display()))
+                .collect::<String>()
+        ),
+    })
 }

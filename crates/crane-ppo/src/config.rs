@@ -3,7 +3,24 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::PpoError;
+use crate::error::PpoError;
+
+// Upper bounds on the sizes of a run, far above any sensible setting, so that a typo (an
+// extra digit or two, a number in the wrong field) is refused by name before it
+// allocates memory or runs for days.
+
+/// Most environments a run may step (`n_envs`).
+pub const MAX_ENVS: usize = 4096;
+/// Most environment steps a rollout may hold (`n_steps`; about 100 bytes each).
+pub const MAX_ROLLOUT_STEPS: usize = 10_000_000;
+/// Most optimisation passes over a rollout (`n_epochs`).
+pub const MAX_EPOCHS: usize = 1000;
+/// Most hidden layers of each network (`hidden`).
+pub const MAX_LAYERS: usize = 16;
+/// Widest hidden layer (`hidden`).
+pub const MAX_WIDTH: usize = 4096;
+/// Most threads a run may use (`threads`).
+pub const MAX_THREADS: usize = 1024;
 
 /// PPO hyperparameters, the network shape and the seed. Written into every checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,6 +74,31 @@ pub struct PpoConfig {
     /// iterates smooths the step-to-step noise of the updates that an annealed learning
     /// rate removes only at the very end of a run (docs/experiments.md).
     pub policy_average: Option<f64>,
+    /// How the update computes the loss's gradient (default: `burn`). Runs written
+    /// before the choice existed used burn's.
+    #[serde(default, skip_serializing_if = "Gradient::is_burn")]
+    pub gradient: Gradient,
+}
+
+/// How an update computes the gradient of the PPO loss; the optimiser (burn's Adam) and
+/// the weights are burn's either way.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Gradient {
+    /// burn's autodiff over the loss's tensor graph: the reference.
+    #[default]
+    Burn,
+    /// Hand-written backpropagation ([`crate::grad`]): the same loss and gradient to
+    /// float rounding, without a tensor graph per minibatch, its minibatch shards on the
+    /// run's threads. The same seed gives the same bytes whatever the thread count.
+    Plain,
+}
+
+impl Gradient {
+    /// Whether this is [`Gradient::Burn`].
+    pub fn is_burn(&self) -> bool {
+        *self == Gradient::Burn
+    }
 }
 
 impl Default for PpoConfig {
@@ -83,6 +125,7 @@ impl Default for PpoConfig {
             hidden: vec![64, 64],
             threads: 2,
             policy_average: None,
+            gradient: Gradient::Burn,
         }
     }
 }
@@ -104,11 +147,20 @@ impl PpoConfig {
         if self.n_envs == 0 {
             return bad("n_envs", "must be at least 1");
         }
+        if self.n_envs > MAX_ENVS {
+            return bad("n_envs", &format!("must be at most {MAX_ENVS}"));
+        }
         if self.n_steps == 0 || !self.n_steps.is_multiple_of(self.n_envs) {
             return bad("n_steps", "must be a positive multiple of n_envs");
         }
+        if self.n_steps > MAX_ROLLOUT_STEPS {
+            return bad("n_steps", &format!("must be at most {MAX_ROLLOUT_STEPS}"));
+        }
         if self.n_epochs == 0 {
             return bad("n_epochs", "must be at least 1");
+        }
+        if self.n_epochs > MAX_EPOCHS {
+            return bad("n_epochs", &format!("must be at most {MAX_EPOCHS}"));
         }
         if self.minibatch_size == 0 || self.minibatch_size > self.n_steps {
             return bad("minibatch_size", "must be in 1..=n_steps");
@@ -148,8 +200,17 @@ impl PpoConfig {
         if self.hidden.is_empty() || self.hidden.contains(&0) {
             return bad("hidden", "needs at least one layer, each of width >= 1");
         }
+        if self.hidden.len() > MAX_LAYERS || self.hidden.iter().any(|&w| w > MAX_WIDTH) {
+            return bad(
+                "hidden",
+                &format!("at most {MAX_LAYERS} layers, each at most {MAX_WIDTH} wide"),
+            );
+        }
         if self.threads == 0 {
             return bad("threads", "must be at least 1");
+        }
+        if self.threads > MAX_THREADS {
+            return bad("threads", &format!("must be at most {MAX_THREADS}"));
         }
         if let Some(d) = self.policy_average
             && !(d > 0.0 && d < 1.0)

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use crate::PpoError;
 use crate::checkpoint::write_atomic;
+use crate::error::PpoError;
 
 /// The CSV header.
 pub const CURVE_HEADER: &str = "steps,mean_return,success_rate,mean_episode_length";

@@ -37,9 +37,13 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod controller;
 pub mod crane;
 pub mod curve;
 pub mod env;
+pub mod error;
+pub mod grad;
+pub mod layout;
 pub mod loss;
 pub mod model;
 pub mod norm;
@@ -47,99 +51,25 @@ pub mod policy;
 pub mod recipe;
 pub mod resume;
 pub mod select;
+pub mod stages;
 pub mod train;
 pub mod trainer;
 
-use std::path::PathBuf;
-
 pub use checkpoint::{
-    Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress, Provenance,
+    Checkpoint, CheckpointMeta, FORMAT_VERSION, Found, Progress, Provenance, last_checkpoint,
 };
-pub use config::PpoConfig;
-pub use crane::{
-    CraneEnv, EnvInfo, ObsLayout, PpoController, SHIFT_CLEARANCE_M, TIP_ACTION_DIM, TrainedTask,
-    mix_len, near_target_seed,
-};
+pub use config::{Gradient, PpoConfig};
+pub use controller::PpoController;
+pub use crane::{CraneEnv, SHIFT_CLEARANCE_M, near_target_seed};
 pub use curve::{CurveRow, LearningCurve};
 pub use env::{EnvStep, PointMass, PpoEnv};
+pub use error::{PpoError, RewardTermError};
+pub use layout::{EnvInfo, LayoutInfo, ObsLayout, TIP_ACTION_DIM, TrainedTask, mix_len};
 pub use model::{ActorCritic, FastNet};
 pub use norm::{RewardScaler, RunningNorm};
 pub use policy::Policy;
 pub use recipe::{Curriculum, LoadedRecipe, PpoSettings, Recipe, RewardOverrides, Stage};
+pub use select::{CandidateRecord, Selection};
+pub use stages::{StageEnd, StageRecord, StageTracker};
 pub use train::{RunOptions, RunRecord, RunSummary, TrainEvent, train};
 pub use trainer::{EpisodeStats, IterationStats, Minibatch, Trainer, UpdateStats};
-
-/// Everything that can go wrong in this crate.
-#[derive(Debug, thiserror::Error)]
-pub enum PpoError {
-    /// A recipe file cannot be read as one, or a field of it is invalid.
-    #[error("recipe {}: {problem}", file.display())]
-    Recipe {
-        /// The recipe file.
-        file: PathBuf,
-        /// What is wrong, naming the field.
-        problem: String,
-    },
-    /// A configuration value is invalid.
-    #[error("config field `{field}`: {problem}")]
-    Config {
-        /// The field.
-        field: String,
-        /// What is wrong.
-        problem: String,
-    },
-    /// The environment misbehaved or does not fit.
-    #[error("environment: {0}")]
-    Env(String),
-    /// Training produced non-finite values.
-    #[error("training diverged: {0}")]
-    Diverged(String),
-    /// A checkpoint's contents are inconsistent.
-    #[error("checkpoint: {0}")]
-    Checkpoint(String),
-    /// A checkpoint file cannot be read as one.
-    #[error("checkpoint {}: {problem}", path.display())]
-    CheckpointFile {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        problem: String,
-    },
-    /// A checkpoint was written by another version of the format.
-    #[error(
-        "checkpoint {}: format version {found}, this build reads versions 1 to {expected}",
-        path.display()
-    )]
-    FormatVersion {
-        /// The file.
-        path: PathBuf,
-        /// The version in the file.
-        found: i64,
-        /// The newest version this build reads.
-        expected: u32,
-    },
-    /// A checkpoint's policy reads another observation layout.
-    #[error(
-        "checkpoint {}: the policy reads observation layout {found}, expected {expected}",
-        path.display()
-    )]
-    LayoutMismatch {
-        /// The file.
-        path: PathBuf,
-        /// The layout in the file.
-        found: String,
-        /// The layout asked for.
-        expected: String,
-    },
-    /// A scenario could not be loaded.
-    #[error(transparent)]
-    Scenario(#[from] crane_core::ScenarioError),
-    /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        source: std::io::Error,
-    },
-}

@@ -6,11 +6,10 @@ use std::path::Path;
 
 use burn::tensor::Device;
 
-use crate::PpoError;
-use crate::checkpoint::{
-    Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress, Provenance,
-};
+use crate::checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, Progress, Provenance};
 use crate::config::PpoConfig;
+use crate::error::PpoError;
+use crate::layout::LayoutInfo;
 use crate::model::{ActorCritic, FastNet};
 use crate::norm::RunningNorm;
 
@@ -118,11 +117,11 @@ impl Policy {
     fn normalize(&mut self, obs: &[f32]) -> Result<usize, PpoError> {
         let d = self.layout.len;
         if obs.is_empty() || !obs.len().is_multiple_of(d) {
-            return Err(PpoError::Env(format!(
-                "observation of {} values for layout `{}` of {d}",
-                obs.len(),
-                self.layout.name
-            )));
+            return Err(PpoError::ObsLength {
+                given: obs.len(),
+                layout: self.layout.name.clone(),
+                expected: d,
+            });
         }
         self.scratch.resize(obs.len(), 0.0);
         self.obs_norm.normalize_into(obs, &mut self.scratch);

@@ -38,9 +38,9 @@ use std::sync::Arc;
 use crane_core::{RewardSpec, Scenario};
 use serde::{Deserialize, Serialize};
 
-use crate::PpoError;
 use crate::config::PpoConfig;
-use crate::crane::{ObsLayout, TIP_ACTION_DIM, mix_len};
+use crate::error::{PpoError, RewardTermError};
+use crate::layout::{ObsLayout, TIP_ACTION_DIM, mix_len};
 
 /// A training recipe (see the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -80,6 +80,21 @@ pub struct Recipe {
     #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
     pub scenario: toml::Table,
 }
+
+// Upper bounds on a recipe's counts, far above any sensible setting, so that a typo is
+// refused by name instead of running for weeks.
+
+/// Most training steps a recipe may ask for (`steps`, `checkpoint_every`,
+/// `curriculum.max_stage_steps`): ten thousand times the committed recipes' million.
+pub const MAX_TRAIN_STEPS: u64 = 10_000_000_000;
+/// Most validation targets per scene in model selection (`validation_episodes`).
+pub const MAX_VALIDATION_EPISODES: u32 = 100_000;
+/// Widest success window of a curriculum stage (`curriculum.min_episodes`).
+pub const MAX_WINDOW_EPISODES: u32 = 1_000_000;
+/// Most curriculum stages.
+pub const MAX_STAGES: usize = 64;
+/// Most target draws per episode of a stage (`target_draws`).
+pub const MAX_TARGET_DRAWS: u32 = 10_000;
 
 fn default_checkpoint_every() -> u64 {
     50_000
@@ -170,7 +185,7 @@ impl RewardOverrides {
     }
 
     /// `reward` with these terms replaced, or the sign that Table 2 refuses.
-    pub fn apply(&self, reward: &RewardSpec) -> Result<RewardSpec, String> {
+    pub fn apply(&self, reward: &RewardSpec) -> Result<RewardSpec, RewardTermError> {
         let mut r = *reward;
         let numbers = [
             (&mut r.p1, self.p1),
@@ -191,7 +206,7 @@ impl RewardOverrides {
             r.p4_on_side_pull = b;
         }
         r.check()
-            .map_err(|(field, problem)| format!("{field}: {problem}"))?;
+            .map_err(|(term, problem)| RewardTermError { term, problem })?;
         Ok(r)
     }
 }
@@ -347,10 +362,28 @@ impl Curriculum {
                 "must be at least 1".into(),
             );
         }
+        if self.min_episodes > MAX_WINDOW_EPISODES {
+            return bad(
+                "curriculum.min_episodes".into(),
+                format!("must be at most {MAX_WINDOW_EPISODES}"),
+            );
+        }
         if self.max_stage_steps == Some(0) {
             return bad(
                 "curriculum.max_stage_steps".into(),
                 "must be at least 1 when given".into(),
+            );
+        }
+        if self.max_stage_steps.is_some_and(|m| m > MAX_TRAIN_STEPS) {
+            return bad(
+                "curriculum.max_stage_steps".into(),
+                format!("must be at most {MAX_TRAIN_STEPS}"),
+            );
+        }
+        if self.stages.len() > MAX_STAGES {
+            return bad(
+                "curriculum.stage".into(),
+                format!("at most {MAX_STAGES} stages (got {})", self.stages.len()),
             );
         }
         let own = scenes
@@ -395,12 +428,10 @@ impl Curriculum {
                 );
             }
             for s in scenes {
-                st.reward
-                    .apply(&s.reward)
-                    .map_err(|problem| PpoError::Config {
-                        field: field("reward"),
-                        problem,
-                    })?;
+                st.reward.apply(&s.reward).map_err(|e| PpoError::Config {
+                    field: field("reward"),
+                    problem: e.to_string(),
+                })?;
             }
             if let Some(cap) = &st.log_std_cap {
                 let ok = (cap.len() == 1 || cap.len() == TIP_ACTION_DIM)
@@ -416,6 +447,12 @@ impl Curriculum {
             }
             if st.target_draws == 0 {
                 return bad(field("target_draws"), "must be at least 1".into());
+            }
+            if st.target_draws > MAX_TARGET_DRAWS {
+                return bad(
+                    field("target_draws"),
+                    format!("must be at most {MAX_TARGET_DRAWS}"),
+                );
             }
             if let Some(w) = &st.scene_weights {
                 if w.len() != scenes.len() {
@@ -512,13 +549,10 @@ impl Recipe {
                 _ => Scenario::resolve_with(spec, &sets)?,
             };
             edit(&mut s);
-            s.reward = self
-                .reward
-                .apply(&s.reward)
-                .map_err(|problem| PpoError::Config {
-                    field: "reward".into(),
-                    problem,
-                })?;
+            s.reward = self.reward.apply(&s.reward).map_err(|e| PpoError::Config {
+                field: "reward".into(),
+                problem: e.to_string(),
+            })?;
             scenes.push(Arc::new(s));
         }
         mix_len(&scenes, self.layout)?;
@@ -541,8 +575,23 @@ impl Recipe {
         if self.steps == 0 {
             return bad("steps", "must be at least 1");
         }
+        if self.steps > MAX_TRAIN_STEPS {
+            return bad("steps", &format!("must be at most {MAX_TRAIN_STEPS}"));
+        }
         if self.checkpoint_every == 0 {
             return bad("checkpoint_every", "must be at least 1");
+        }
+        if self.checkpoint_every > MAX_TRAIN_STEPS {
+            return bad(
+                "checkpoint_every",
+                &format!("must be at most {MAX_TRAIN_STEPS}"),
+            );
+        }
+        if self.validation_episodes > MAX_VALIDATION_EPISODES {
+            return bad(
+                "validation_episodes",
+                &format!("must be at most {MAX_VALIDATION_EPISODES}"),
+            );
         }
         self.ppo.config(0, 1).validate().map_err(|e| match e {
             PpoError::Config { field, problem } => PpoError::Config {
@@ -608,6 +657,50 @@ mod tests {
             let e = parse(&format!("{MINIMAL}{extra}")).unwrap_err();
             assert!(e.contains("r.toml") && e.contains(want), "{extra}: {e}");
         }
+    }
+
+    #[test]
+    fn sizes_past_their_bounds_are_refused_with_their_field() {
+        let check = |text: &str, want: &str| {
+            let r = parse(text).unwrap();
+            let e = r.resolve(None).unwrap_err().to_string();
+            assert!(e.contains(&format!("`{want}`")), "{text}: {e}");
+            assert!(e.contains("at most"), "{text}: {e}");
+        };
+        let head = "scenes = [\"loading_free\"]\nlayout = \"paper\"\n";
+        check(&format!("{head}steps = 10000000001\n"), "steps");
+        check(
+            &format!("{head}steps = 4096\ncheckpoint_every = 10000000001\n"),
+            "checkpoint_every",
+        );
+        check(
+            &format!("{head}steps = 4096\nvalidation_episodes = 100001\n"),
+            "validation_episodes",
+        );
+        for (ppo, field) in [
+            (
+                "n_envs = 8192\nn_steps = 8192\nminibatch_size = 64",
+                "ppo.n_envs",
+            ),
+            ("n_steps = 20000000", "ppo.n_steps"),
+            ("n_epochs = 1001", "ppo.n_epochs"),
+            ("hidden = [64, 100000]", "ppo.hidden"),
+        ] {
+            check(&format!("{head}steps = 4096\n[ppo]\n{ppo}\n"), field);
+        }
+        let st = "[curriculum]\nmin_episodes = 2000000\n[[curriculum.stage]]\n";
+        check(&format!("{MINIMAL}{st}"), "curriculum.min_episodes");
+        let st = "[[curriculum.stage]]\ntarget_draws = 10001\n";
+        check(
+            &format!("{MINIMAL}[curriculum]\n{st}"),
+            "curriculum.stage[0].target_draws",
+        );
+        // The largest accepted values still load.
+        let r = parse(&format!(
+            "{head}steps = 10000000000\nvalidation_episodes = 100000\n"
+        ))
+        .unwrap();
+        r.resolve(None).unwrap();
     }
 
     #[test]

@@ -18,8 +18,8 @@
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::PpoError;
-use crate::train::StageRecord;
+use crate::error::PpoError;
+use crate::stages::StageRecord;
 
 /// A ChaCha8 generator's position: key, stream and word position.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -123,7 +123,10 @@ pub struct RunState {
 }
 
 fn bad(problem: &str) -> PpoError {
-    PpoError::Checkpoint(format!("run state: {problem}"))
+    PpoError::Codec {
+        part: "run state",
+        message: problem.to_string(),
+    }
 }
 
 /// Lower-case hexadecimal of `bytes`.

@@ -14,8 +14,11 @@ use std::sync::Arc;
 use crane_core::{Controller, Scenario, Task};
 use crane_sim::{Env, RunOptions, SimConfig, run_task};
 
-use crate::PpoError;
-use crate::crane::PpoController;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::Checkpoint;
+use crate::controller::PpoController;
+use crate::error::PpoError;
 use crate::policy::Policy;
 
 /// The first validation seed: target `i` of a scene is `Task::sample(scene, VALIDATION_SEED
@@ -51,33 +54,81 @@ pub fn validate(
     scenes: &[Arc<Scenario>],
     episodes: u32,
 ) -> Result<Validation, PpoError> {
+    Ok(validate_against(policy, scenes, episodes, None)?.validation)
+}
+
+/// A validation, and how many targets of each scene it ran (fewer than asked when it
+/// was stopped).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tally {
+    /// Success rate per scene over the targets run.
+    pub validation: Validation,
+    /// Targets run per scene.
+    pub targets: u32,
+    /// Successes per scene.
+    pub successes: Vec<u32>,
+}
+
+/// Runs `policy` on the validation targets, target `i` of every scene before target
+/// `i + 1`, and stops as soon as its successes, with every target left counted as a
+/// success, could no longer give a (total, lowest scene) pair above `beat`.
+fn validate_against(
+    policy: Policy,
+    scenes: &[Arc<Scenario>],
+    episodes: u32,
+    beat: Option<(u32, u32)>,
+) -> Result<Tally, PpoError> {
     let mut ctrl = PpoController::new(policy)?;
-    let mut success = Vec::with_capacity(scenes.len());
-    for s in scenes {
-        let mut env = Env::new(
-            Task::sample(Arc::clone(s), VALIDATION_SEED),
-            SimConfig::default(),
-        )
-        .map_err(|e| PpoError::Env(e.to_string()))?;
-        let mut ok = 0u32;
-        for i in 0..episodes {
+    let mut envs = scenes
+        .iter()
+        .map(|s| {
+            Env::new(
+                Task::sample(Arc::clone(s), VALIDATION_SEED),
+                SimConfig::default(),
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut ok = vec![0u32; scenes.len()];
+    let mut done = vec![0u32; scenes.len()];
+    'targets: for i in 0..episodes {
+        for (k, s) in scenes.iter().enumerate() {
             let task = Task::sample(Arc::clone(s), VALIDATION_SEED + u64::from(i));
             let r = run_task(
-                &mut env,
+                &mut envs[k],
                 &mut ctrl as &mut dyn Controller,
                 task,
                 None,
                 RunOptions::default(),
             );
-            ok += u32::from(r.outcome.is_success());
+            ok[k] += u32::from(r.outcome.is_success());
+            done[k] += 1;
+            if let Some(b) = beat {
+                let most = |k: usize| ok[k] + (episodes - done[k]);
+                let total = (0..ok.len()).map(most).sum::<u32>();
+                let lowest = (0..ok.len()).map(most).min().unwrap_or(0);
+                if (total, lowest) <= b {
+                    break 'targets;
+                }
+            }
         }
-        success.push(if episodes == 0 {
-            0.0
-        } else {
-            f64::from(ok) / f64::from(episodes)
-        });
     }
-    Ok(Validation { success })
+    let targets = done.iter().copied().min().unwrap_or(0);
+    let success = ok
+        .iter()
+        .zip(&done)
+        .map(|(&o, &d)| {
+            if d == 0 {
+                0.0
+            } else {
+                f64::from(o) / f64::from(d)
+            }
+        })
+        .collect();
+    Ok(Tally {
+        validation: Validation { success },
+        targets,
+        successes: ok,
+    })
 }
 
 /// The checkpoints `step_<N>.ppo` in `dir` with `N <= max_steps`, in step order.
@@ -109,13 +160,34 @@ pub struct Candidate {
     pub path: PathBuf,
     /// Training steps behind it.
     pub steps: u64,
-    /// Its validation.
+    /// Its validation (over the targets it ran).
     pub validation: Validation,
+    /// Validation targets it ran per scene: all of them, or fewer where it was stopped
+    /// because it could no longer be chosen.
+    pub targets: u32,
+    successes: Vec<u32>,
 }
 
-/// Validates every checkpoint in `paths` on `threads` threads (results in input order)
-/// and returns them with the index of the best: highest mean success, then highest
-/// lowest-scene success, then the later checkpoint.
+impl Candidate {
+    /// The choice's key: total successes, the lowest scene's successes, steps.
+    fn key(&self) -> (u32, u32, u64) {
+        let total = self.successes.iter().sum();
+        let lowest = self.successes.iter().copied().min().unwrap_or(0);
+        (total, lowest, self.steps)
+    }
+}
+
+/// Validates the checkpoints in `paths` and returns them (in input order) with the index
+/// of the best: the most successes over the scenes' `episodes` validation targets each
+/// (the highest mean success), then the most in its lowest scene, then the later
+/// checkpoint.
+///
+/// Candidates are validated newest first, `threads` at a time. Each wave runs against
+/// the best complete candidate of the waves before it: a candidate is stopped once even
+/// success on every target it has left would not lift it above that one (ties go to the
+/// later checkpoint, which that one is). Stopping never changes the choice, only the
+/// work: the same checkpoint is chosen as by validating every candidate in full, and the
+/// same thread count stops the same candidates at the same targets.
 pub fn select(
     paths: &[PathBuf],
     scenes: &[Arc<Scenario>],
@@ -128,52 +200,138 @@ pub fn select(
             problem: "no checkpoint to select from".into(),
         });
     }
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<Result<Candidate, PpoError>>>> =
-        std::sync::Mutex::new((0..paths.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..threads.clamp(1, paths.len()) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if i >= paths.len() {
-                        break;
-                    }
-                    let r = candidate(&paths[i], scenes, episodes);
-                    if let Ok(mut v) = results.lock() {
-                        v[i] = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    let cands = results
-        .into_inner()
-        .unwrap_or_else(|e| e.into_inner())
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(PpoError::Env("validation thread failed".into()))))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut best = 0;
-    for (i, c) in cands.iter().enumerate() {
-        let b = &cands[best].validation;
-        let v = &c.validation;
-        let key = (v.mean(), v.min(), c.steps);
-        let bkey = (b.mean(), b.min(), cands[best].steps);
-        if key.partial_cmp(&bkey) == Some(std::cmp::Ordering::Greater) {
-            best = i;
+    let mut found: Vec<Option<Candidate>> = vec![None; paths.len()];
+    let mut best: Option<usize> = None;
+    let newest_first: Vec<usize> = (0..paths.len()).rev().collect();
+    for wave in newest_first.chunks(threads.max(1)) {
+        let beat = best.and_then(|b| found[b].as_ref()).map(|c| {
+            let (total, lowest, _) = c.key();
+            (total, lowest)
+        });
+        let results: Vec<Result<Candidate, PpoError>> = std::thread::scope(|s| {
+            let handles: Vec<_> = wave[1..]
+                .iter()
+                .map(|&i| s.spawn(move || candidate(&paths[i], scenes, episodes, beat)))
+                .collect();
+            let mut out = vec![candidate(&paths[wave[0]], scenes, episodes, beat)];
+            out.extend(handles.into_iter().map(|h| {
+                h.join()
+                    .unwrap_or(Err(PpoError::ThreadFailed { task: "validation" }))
+            }));
+            out
+        });
+        for (&i, r) in wave.iter().zip(results) {
+            let c = r?;
+            let complete = c.targets == episodes;
+            let better = best
+                .and_then(|b| found[b].as_ref())
+                .is_none_or(|b| c.key() > b.key());
+            if complete && better {
+                best = Some(i);
+            }
+            found[i] = Some(c);
         }
     }
+    let cands: Vec<Candidate> = found.into_iter().flatten().collect();
+    let best = best.ok_or_else(|| PpoError::Config {
+        field: "validation".into(),
+        problem: "no candidate completed its validation".into(),
+    })?;
     Ok((cands, best))
 }
 
-fn candidate(path: &Path, scenes: &[Arc<Scenario>], episodes: u32) -> Result<Candidate, PpoError> {
-    let ckpt = crate::checkpoint::Checkpoint::load(path)?;
+fn candidate(
+    path: &Path,
+    scenes: &[Arc<Scenario>],
+    episodes: u32,
+    beat: Option<(u32, u32)>,
+) -> Result<Candidate, PpoError> {
+    let ckpt = Checkpoint::load(path)?;
     let steps = ckpt.meta.progress.steps_done;
     let policy = Policy::from_checkpoint(ckpt)?;
+    let t = validate_against(policy, scenes, episodes, beat)?;
     Ok(Candidate {
         path: path.to_path_buf(),
         steps,
-        validation: validate(policy, scenes, episodes)?,
+        validation: t.validation,
+        targets: t.targets,
+        successes: t.successes,
+    })
+}
+
+/// One checkpoint's validation in the model selection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CandidateRecord {
+    /// Training steps behind the checkpoint.
+    pub steps: u64,
+    /// Validation success per training scene, in the recipe's order (over the targets
+    /// it ran).
+    pub success: Vec<f64>,
+    /// Validation targets per scene it ran before it was stopped, because it could no
+    /// longer be chosen (none: all of them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_after: Option<u32>,
+}
+
+/// The model selection of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Selection {
+    /// Steps of the chosen checkpoint.
+    pub chosen_steps: u64,
+    /// Mean validation success of the chosen checkpoint over the scenes.
+    pub chosen_success: f64,
+    /// Wall time of the selection (s).
+    pub wall_s: f64,
+    /// Validation targets per scene.
+    pub validation_episodes: u32,
+    /// The first validation seed (hexadecimal).
+    pub validation_seed: String,
+    /// The scenes validated on.
+    pub scenes: Vec<String>,
+    /// Every checkpoint's validation.
+    pub candidates: Vec<CandidateRecord>,
+}
+
+/// Validates the checkpoints of `ckpt_dir` up to `max_steps` on `episodes` validation
+/// targets of each scene of `scenes`, on `threads` threads ([`select`]), writes the best
+/// as the model `model_path` (its policy alone: no optimiser or run state), and returns
+/// the record of the choice. `starting` is told how many checkpoints are validated.
+pub fn select_model(
+    ckpt_dir: &Path,
+    max_steps: u64,
+    scenes: &[Arc<Scenario>],
+    episodes: u32,
+    threads: usize,
+    model_path: &Path,
+    starting: &mut dyn FnMut(usize),
+) -> Result<Selection, PpoError> {
+    let t0 = std::time::Instant::now();
+    let paths = checkpoints_in(ckpt_dir, max_steps)?;
+    starting(paths.len());
+    let (cands, best) = select(&paths, scenes, episodes, threads)?;
+    let chosen = &cands[best];
+    let ckpt = Checkpoint::load(&chosen.path)?;
+    let progress = ckpt.meta.progress.clone();
+    Policy::from_checkpoint(ckpt)?
+        .to_checkpoint(progress)?
+        .save(model_path)?;
+    Ok(Selection {
+        chosen_steps: chosen.steps,
+        chosen_success: chosen.validation.mean(),
+        wall_s: t0.elapsed().as_secs_f64(),
+        validation_episodes: episodes,
+        validation_seed: format!("{VALIDATION_SEED:#x}"),
+        scenes: scenes.iter().map(|s| s.name.clone()).collect(),
+        candidates: cands
+            .iter()
+            .map(|c| CandidateRecord {
+                steps: c.steps,
+                success: c.validation.success.clone(),
+                stopped_after: (c.targets < episodes).then_some(c.targets),
+            })
+            .collect(),
     })
 }
 

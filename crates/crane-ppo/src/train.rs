@@ -10,7 +10,6 @@
 //! configuration, the stages, the selection, wall time and speed). It reports progress
 //! through a callback and prints nothing.
 
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -18,14 +17,15 @@ use std::time::Instant;
 use crane_core::Scenario;
 use serde::{Deserialize, Serialize};
 
-use crate::PpoError;
-use crate::checkpoint::{Checkpoint, FORMAT_VERSION, Progress, Provenance, write_atomic};
+use crate::checkpoint::{Checkpoint, Progress, Provenance, last_checkpoint, write_atomic};
 use crate::config::PpoConfig;
-use crate::crane::{CraneEnv, EnvInfo};
+use crate::crane::CraneEnv;
 use crate::curve::{CurveRow, LearningCurve};
+use crate::error::PpoError;
+use crate::layout::{EnvInfo, LayoutInfo};
 use crate::recipe::{Curriculum, LoadedRecipe, Recipe};
-use crate::resume::RunState;
-use crate::select::{VALIDATION_SEED, checkpoints_in, select};
+use crate::select::{Selection, select_model};
+use crate::stages::{StageRecord, StageTracker};
 use crate::trainer::{IterationStats, Trainer};
 
 /// The options of one run that are not the recipe's: they do not change what is learned,
@@ -82,60 +82,6 @@ pub enum TrainEvent<'a> {
     Selected(&'a Selection),
 }
 
-/// How a curriculum stage began.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StageEnd {
-    /// The previous stage's success rate reached `advance_success`.
-    Success,
-    /// The previous stage reached `max_stage_steps`.
-    Steps,
-}
-
-/// The start of a curriculum stage in a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StageRecord {
-    /// The stage (0-based; stage 0 starts at step 0 and is not recorded).
-    pub stage: u32,
-    /// Its reach tolerance in the first training scene (m).
-    pub reach_tol_m: f64,
-    /// The training step it began at.
-    pub from_step: u64,
-    /// Why the previous stage ended.
-    pub by: StageEnd,
-}
-
-/// One checkpoint's validation in the model selection.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CandidateRecord {
-    /// Training steps behind the checkpoint.
-    pub steps: u64,
-    /// Validation success per training scene, in the recipe's order.
-    pub success: Vec<f64>,
-}
-
-/// The model selection of a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Selection {
-    /// Steps of the chosen checkpoint.
-    pub chosen_steps: u64,
-    /// Mean validation success of the chosen checkpoint over the scenes.
-    pub chosen_success: f64,
-    /// Wall time of the selection (s).
-    pub wall_s: f64,
-    /// Validation targets per scene.
-    pub validation_episodes: u32,
-    /// The first validation seed (hexadecimal).
-    pub validation_seed: String,
-    /// The scenes validated on.
-    pub scenes: Vec<String>,
-    /// Every checkpoint's validation.
-    pub candidates: Vec<CandidateRecord>,
-}
-
 /// `run.toml`: what a run was and what it did.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -161,8 +107,16 @@ pub struct RunRecord {
     pub train_steps_per_s: f64,
     /// Time collecting rollouts (s).
     pub rollout_s: f64,
+    /// Of the rollouts, the time stepping the environments (s; 0 in runs that did not
+    /// record it).
+    #[serde(default)]
+    pub rollout_env_s: f64,
     /// Time in the PPO updates (s).
     pub update_s: f64,
+    /// Of the updates, the time in the optimiser's steps (s; 0 in runs that did not
+    /// record it).
+    #[serde(default)]
+    pub update_optim_s: f64,
     /// Time writing checkpoints, the run state included (s).
     pub checkpoint_s: f64,
     /// Checkpoints written in this invocation.
@@ -197,13 +151,11 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> PpoError + use<> {
 
 /// Sets curriculum stage `k` (reach tolerance, obstacle heights, reward terms, target
 /// draws, scene shares) on every environment from their next episodes on, and its cap on
-/// the policy's log std from the next rollout on; returns the stage's tolerance in the
-/// first scene.
-fn apply_stage(trainer: &mut Trainer<CraneEnv>, c: &Curriculum, k: usize, first: &Scenario) -> f64 {
+/// the policy's log std from the next rollout on.
+fn apply_stage(trainer: &mut Trainer<CraneEnv>, c: &Curriculum, k: usize, first: &Scenario) {
     let st = c.stage(k);
     trainer.set_log_std_cap(st.log_std_cap.as_deref());
     trainer.envs_mut().for_each(|e| stage_env(e, c, k, first));
-    c.tol(k, first)
 }
 
 /// Puts one environment in stage `k` of `c` (for its next episodes).
@@ -217,100 +169,22 @@ fn stage_env(e: &mut CraneEnv, c: &Curriculum, k: usize, first: &Scenario) {
     e.set_obstacle_scale(st.obstacle_scale);
 }
 
-/// The step count in a checkpoint file's name (`step_<N>.ppo`).
-fn checkpoint_step(path: &Path) -> Option<u64> {
-    path.file_name()?
-        .to_str()?
-        .strip_prefix("step_")?
-        .strip_suffix(".ppo")?
-        .parse()
-        .ok()
-}
-
-/// A checkpoint found to resume from.
-#[derive(Debug)]
-pub struct Found {
-    /// Its file.
-    pub path: PathBuf,
-    /// The checkpoint.
-    pub checkpoint: Checkpoint,
-    /// Newer checkpoints refused on the way, newest first: (file, why).
-    pub refused: Vec<(PathBuf, String)>,
-}
-
-/// The newest checkpoint of the run directory `run_dir` (in its `checkpoints/`) that
-/// loads, is of this version's format and holds a run state, and every newer one refused
-/// on the way, newest first, with why.
-pub fn last_checkpoint(run_dir: &Path) -> Result<Found, PpoError> {
-    let dir = run_dir.join("checkpoints");
-    let mut files: Vec<(u64, PathBuf)> = std::fs::read_dir(&dir)
-        .map_err(io(&dir))?
-        .flatten()
-        .map(|e| e.path())
-        .filter_map(|p| checkpoint_step(&p).map(|k| (k, p)))
-        .collect();
-    files.sort();
-    let mut refused = Vec::new();
-    for (_, path) in files.into_iter().rev() {
-        match Checkpoint::load(&path) {
-            Ok(c) if c.meta.format_version != FORMAT_VERSION => refused.push((
-                path,
-                format!(
-                    "format version {}, this version writes {FORMAT_VERSION}",
-                    c.meta.format_version
-                ),
-            )),
-            Ok(c) if c.run_state.is_none() => {
-                refused.push((path, "holds no run state".to_string()));
-            }
-            Ok(checkpoint) => {
-                return Ok(Found {
-                    path,
-                    checkpoint,
-                    refused,
-                });
-            }
-            Err(e) => refused.push((path, e.to_string())),
-        }
-    }
-    Err(PpoError::Config {
-        field: "resume".into(),
-        problem: format!(
-            "no complete checkpoint of this version in {}{}",
-            dir.display(),
-            refused
-                .iter()
-                .map(|(p, why)| format!("; {}: {why}", p.display()))
-                .collect::<String>()
-        ),
-    })
-}
-
 /// The trainer's checkpoint with the curriculum's state in its run state.
 fn run_checkpoint(
     trainer: &Trainer<CraneEnv>,
-    window: &VecDeque<bool>,
-    stage_start: u64,
-    stages: &[StageRecord],
+    stages: &StageTracker,
 ) -> Result<Checkpoint, PpoError> {
     let mut c = trainer.checkpoint()?;
     if let Some(st) = c.run_state.as_mut() {
-        st.stage_window = window.iter().copied().collect();
-        st.stage_start = stage_start;
-        st.stages = stages.to_vec();
+        st.stage_window = stages.window();
+        st.stage_start = stages.start();
+        st.stages = stages.begun().to_vec();
     }
     Ok(c)
 }
 
-/// Trains `recipe` as `opts` say, reporting through `on`.
-pub fn train(
-    recipe: &LoadedRecipe,
-    opts: &RunOptions,
-    on: &mut dyn FnMut(TrainEvent<'_>),
-) -> Result<RunSummary, PpoError> {
-    let r = &recipe.recipe;
-    let mix = &recipe.scenes;
-    let first = Arc::clone(&mix[0]);
+/// The step this invocation stops at, or why the options cannot run `r`.
+fn check_options(r: &Recipe, opts: &RunOptions) -> Result<u64, PpoError> {
     if opts.threads == 0 {
         return Err(PpoError::Config {
             field: "threads".into(),
@@ -325,8 +199,7 @@ pub fn train(
             problem: format!("must be in 1..={total}, the recipe's steps (got {stop})"),
         });
     }
-    let model_path = opts.out.join("model.ppo");
-    if model_path.exists() && !opts.force && opts.resume.is_none() {
+    if opts.out.join("model.ppo").exists() && !opts.force && opts.resume.is_none() {
         return Err(PpoError::Config {
             field: "out".into(),
             problem: format!(
@@ -335,145 +208,140 @@ pub fn train(
             ),
         });
     }
-    let layout = r.layout.info(&first);
-    let env_info = EnvInfo::of_mix(mix, r.layout);
-    let curve_path = opts.out.join("learning_curve.csv");
-    let mut restored: Option<RunState> = None;
-    let (mut trainer, mut curve) = match &opts.resume {
-        Some(given) => {
-            let (path, ckpt, refused) = if given.is_dir() {
-                let f = last_checkpoint(given)?;
-                (f.path, f.checkpoint, f.refused)
-            } else {
-                (given.clone(), Checkpoint::load(given)?, Vec::new())
-            };
-            on(TrainEvent::Resumed {
-                from: &path,
-                refused: &refused,
-            });
-            let path = &path;
-            ckpt.expect_layout(&layout, path)?;
-            let refuse = |problem: String| {
-                Err(PpoError::Config {
-                    field: "resume".into(),
-                    problem,
-                })
-            };
-            match &ckpt.meta.recipe {
-                None => {
-                    return refuse(format!(
-                        "{} holds no recipe (written by an older version); start the run anew",
-                        path.display()
-                    ));
-                }
-                Some(was) if was != r => {
-                    return refuse(format!(
-                        "{} was trained with another recipe than the one given",
-                        path.display()
-                    ));
-                }
-                Some(_) => {}
-            }
-            if ckpt.meta.config.seed != opts.seed {
-                return refuse(format!(
-                    "{} was trained with seed {}, not {}",
-                    path.display(),
-                    ckpt.meta.config.seed,
-                    opts.seed
-                ));
-            }
-            let mut ckpt = ckpt;
-            ckpt.meta.config.threads = opts.threads;
-            restored.clone_from(&ckpt.run_state);
-            let envs = CraneEnv::many_mix(mix, r.layout, ckpt.meta.config.n_envs)?;
-            let done = ckpt.meta.progress.steps_done;
-            let mut prepare = |e: &mut CraneEnv, k: u32| {
-                if let Some(c) = &r.curriculum {
-                    stage_env(e, c, k as usize, &first);
-                }
-            };
-            let trainer =
-                Trainer::resume(ckpt, envs, &mut prepare).map_err(|e| PpoError::Config {
-                    field: "resume".into(),
-                    problem: format!("{}: {e}", path.display()),
-                })?;
-            let mut curve = if curve_path.exists() {
-                let text = std::fs::read_to_string(&curve_path).map_err(io(&curve_path))?;
-                LearningCurve::from_csv(&text, &curve_path)?
-            } else {
-                LearningCurve::default()
-            };
-            curve.rows.retain(|row| row.steps <= done);
-            (trainer, curve)
-        }
+    Ok(stop)
+}
+
+/// A run's trainer, learning curve so far and curriculum state: a new run's, or the run
+/// continued from the checkpoint `opts.resume` names (which must be of the same recipe,
+/// seed and layout).
+fn open_run(
+    recipe: &LoadedRecipe,
+    opts: &RunOptions,
+    layout: &LayoutInfo,
+    env_info: &EnvInfo,
+    on: &mut dyn FnMut(TrainEvent<'_>),
+) -> Result<(Trainer<CraneEnv>, LearningCurve, StageTracker), PpoError> {
+    let r = &recipe.recipe;
+    let mix = &recipe.scenes;
+    let Some(given) = &opts.resume else {
+        let cfg = r.ppo.config(opts.seed, opts.threads);
+        let envs = CraneEnv::many_mix(mix, r.layout, cfg.n_envs)?;
+        let provenance = Provenance {
+            env: Some(env_info.clone()),
+            recipe: Some(r.clone()),
+        };
+        let trainer = Trainer::new(cfg, envs, layout.clone(), provenance)?;
+        let stages = StageTracker::new(trainer.stage(), 0, Vec::new(), Vec::new());
+        return Ok((trainer, LearningCurve::default(), stages));
+    };
+    let (path, mut ckpt, refused) = if given.is_dir() {
+        let f = last_checkpoint(given)?;
+        (f.path, f.checkpoint, f.refused)
+    } else {
+        (given.clone(), Checkpoint::load(given)?, Vec::new())
+    };
+    on(TrainEvent::Resumed {
+        from: &path,
+        refused: &refused,
+    });
+    ckpt.expect_layout(layout, &path)?;
+    let refuse = |problem: String| PpoError::Config {
+        field: "resume".into(),
+        problem: format!("{}{problem}", path.display()),
+    };
+    match &ckpt.meta.recipe {
         None => {
-            let cfg = r.ppo.config(opts.seed, opts.threads);
-            let envs = CraneEnv::many_mix(mix, r.layout, cfg.n_envs)?;
-            let provenance = Provenance {
-                env: Some(env_info.clone()),
-                recipe: Some(r.clone()),
-            };
-            (
-                Trainer::new(cfg, envs, layout, provenance)?,
-                LearningCurve::default(),
-            )
+            return Err(refuse(
+                " holds no recipe (written by an older version); start the run anew".into(),
+            ));
+        }
+        Some(was) if was != r => {
+            return Err(refuse(
+                " was trained with another recipe than the one given".into(),
+            ));
+        }
+        Some(_) => {}
+    }
+    if ckpt.meta.config.seed != opts.seed {
+        return Err(refuse(format!(
+            " was trained with seed {}, not {}",
+            ckpt.meta.config.seed, opts.seed
+        )));
+    }
+    ckpt.meta.config.threads = opts.threads;
+    let saved = ckpt.run_state.clone();
+    let envs = CraneEnv::many_mix(mix, r.layout, ckpt.meta.config.n_envs)?;
+    let done = ckpt.meta.progress.steps_done;
+    let first = &mix[0];
+    let mut prepare = |e: &mut CraneEnv, k: u32| {
+        if let Some(c) = &r.curriculum {
+            stage_env(e, c, k as usize, first);
         }
     };
+    let trainer =
+        Trainer::resume(ckpt, envs, &mut prepare).map_err(|e| refuse(format!(": {e}")))?;
+    let curve_path = opts.out.join("learning_curve.csv");
+    let mut curve = if curve_path.exists() {
+        let text = std::fs::read_to_string(&curve_path).map_err(io(&curve_path))?;
+        LearningCurve::from_csv(&text, &curve_path)?
+    } else {
+        LearningCurve::default()
+    };
+    curve.rows.retain(|row| row.steps <= done);
+    let stages = match saved {
+        Some(st) => StageTracker::new(trainer.stage(), st.stage_start, st.stage_window, st.stages),
+        None => StageTracker::new(trainer.stage(), done, Vec::new(), Vec::new()),
+    };
+    Ok((trainer, curve, stages))
+}
+
+/// Where the training loop's wall time went (s).
+#[derive(Debug, Clone, Copy, Default)]
+struct Timings {
+    rollout_s: f64,
+    env_s: f64,
+    update_s: f64,
+    optim_s: f64,
+    checkpoint_s: f64,
+    checkpoints: u32,
+}
+
+/// Trains `recipe` as `opts` say, reporting through `on`.
+pub fn train(
+    recipe: &LoadedRecipe,
+    opts: &RunOptions,
+    on: &mut dyn FnMut(TrainEvent<'_>),
+) -> Result<RunSummary, PpoError> {
+    let r = &recipe.recipe;
+    let mix = &recipe.scenes;
+    let first = Arc::clone(&mix[0]);
+    let stop = check_options(r, opts)?;
+    let layout = r.layout.info(&first);
+    let env_info = EnvInfo::of_mix(mix, r.layout);
+    let (mut trainer, mut curve, mut stages) = open_run(recipe, opts, &layout, &env_info, on)?;
+    let curve_path = opts.out.join("learning_curve.csv");
     let ckpt_dir = opts.out.join("checkpoints");
     std::fs::create_dir_all(&ckpt_dir).map_err(io(&ckpt_dir))?;
     let every = r.checkpoint_every;
     let start_steps = trainer.steps_done();
     let t0 = Instant::now();
     let mut next_ckpt = (start_steps / every + 1) * every;
-    let (mut rollout_s, mut update_s, mut checkpoint_s) = (0.0, 0.0, 0.0);
-    let mut checkpoints = 0u32;
-    let mut stage = trainer.stage() as usize;
-    // Successes of the current stage's latest episodes (a window of `min_episodes`), the
-    // stages begun and the step the current one began at: a resumed run's as saved.
-    let (mut window, mut stages, mut stage_start) = match restored {
-        Some(st) => (VecDeque::from(st.stage_window), st.stages, st.stage_start),
-        None => (VecDeque::new(), Vec::new(), start_steps),
-    };
+    let mut time = Timings::default();
     if let Some(c) = &r.curriculum {
-        apply_stage(&mut trainer, c, stage, &first);
+        apply_stage(&mut trainer, c, stages.stage() as usize, &first);
     }
     while trainer.steps_done() < stop {
-        let it = trainer.iterate(total)?;
-        rollout_s += it.rollout_s;
-        update_s += it.update_s;
-        if let Some(c) = &r.curriculum
-            && stage < c.last()
-        {
-            let cap = c.min_episodes as usize;
-            for ep in &it.episodes {
-                if window.len() == cap {
-                    window.pop_front();
-                }
-                window.push_back(ep.success);
-            }
-            let wins = window.iter().filter(|&&w| w).count();
-            let succeeded = window.len() == cap && wins as f64 >= c.advance_success * cap as f64;
-            let timed_out = c
-                .max_stage_steps
-                .is_some_and(|m| it.steps_done >= stage_start + m);
-            if succeeded || timed_out {
-                stage_start = it.steps_done;
-                stage += 1;
-                trainer.set_stage(stage as u32);
-                let tol = apply_stage(&mut trainer, c, stage, &first);
-                let row = StageRecord {
-                    stage: stage as u32,
-                    reach_tol_m: tol,
-                    from_step: it.steps_done,
-                    by: if succeeded {
-                        StageEnd::Success
-                    } else {
-                        StageEnd::Steps
-                    },
-                };
+        let it = trainer.iterate(r.steps)?;
+        time.rollout_s += it.rollout_s;
+        time.env_s += it.env_s;
+        time.update_s += it.update_s;
+        time.optim_s += it.optim_s;
+        if let Some(c) = &r.curriculum {
+            let ended = it.episodes.iter().map(|ep| ep.success);
+            if let Some(row) = stages.observe(c, ended, it.steps_done, &first) {
+                trainer.set_stage(row.stage);
+                apply_stage(&mut trainer, c, row.stage as usize, &first);
                 on(TrainEvent::Stage(&row));
-                stages.push(row);
-                window.clear();
             }
         }
         curve.push(CurveRow {
@@ -492,46 +360,28 @@ pub fn train(
         if it.steps_done >= next_ckpt {
             let path = ckpt_dir.join(format!("step_{}.ppo", it.steps_done));
             let tc = Instant::now();
-            run_checkpoint(&trainer, &window, stage_start, &stages)?.save(&path)?;
-            checkpoint_s += tc.elapsed().as_secs_f64();
-            checkpoints += 1;
+            run_checkpoint(&trainer, &stages)?.save(&path)?;
+            time.checkpoint_s += tc.elapsed().as_secs_f64();
+            time.checkpoints += 1;
             on(TrainEvent::Checkpoint(&path));
             next_ckpt += every;
         }
     }
     let wall_s = t0.elapsed().as_secs_f64();
     let steps = trainer.steps_done() - start_steps;
-    let steps_per_s = steps as f64 / wall_s.max(1e-9);
     let last_path = ckpt_dir.join(format!("step_{}.ppo", trainer.steps_done()));
-    run_checkpoint(&trainer, &window, stage_start, &stages)?.save(&last_path)?;
+    run_checkpoint(&trainer, &stages)?.save(&last_path)?;
+    let model_path = opts.out.join("model.ppo");
     let selection = if r.validation_episodes > 0 {
-        let t_sel = Instant::now();
-        let paths = checkpoints_in(&ckpt_dir, trainer.steps_done())?;
-        on(TrainEvent::Selecting {
-            checkpoints: paths.len(),
-        });
-        let (cands, best) = select(&paths, mix, r.validation_episodes, opts.threads)?;
-        let chosen = &cands[best];
-        let ckpt = Checkpoint::load(&chosen.path)?;
-        let chosen_progress = ckpt.meta.progress.clone();
-        crate::policy::Policy::from_checkpoint(ckpt)?
-            .to_checkpoint(chosen_progress)?
-            .save(&model_path)?;
-        let sel = Selection {
-            chosen_steps: chosen.steps,
-            chosen_success: chosen.validation.mean(),
-            wall_s: t_sel.elapsed().as_secs_f64(),
-            validation_episodes: r.validation_episodes,
-            validation_seed: format!("{VALIDATION_SEED:#x}"),
-            scenes: mix.iter().map(|s| s.name.clone()).collect(),
-            candidates: cands
-                .iter()
-                .map(|c| CandidateRecord {
-                    steps: c.steps,
-                    success: c.validation.success.clone(),
-                })
-                .collect(),
-        };
+        let sel = select_model(
+            &ckpt_dir,
+            trainer.steps_done(),
+            mix,
+            r.validation_episodes,
+            opts.threads,
+            &model_path,
+            &mut |checkpoints| on(TrainEvent::Selecting { checkpoints }),
+        )?;
         on(TrainEvent::Selected(&sel));
         Some(sel)
     } else {
@@ -554,19 +404,20 @@ pub fn train(
         resumed_from: opts.resume.as_ref().map(|p| p.display().to_string()),
         steps_this_run: steps,
         wall_s,
-        train_steps_per_s: steps_per_s,
-        rollout_s,
-        update_s,
-        checkpoint_s,
-        checkpoints,
+        train_steps_per_s: steps as f64 / wall_s.max(1e-9),
+        rollout_s: time.rollout_s,
+        rollout_env_s: time.env_s,
+        update_s: time.update_s,
+        update_optim_s: time.optim_s,
+        checkpoint_s: time.checkpoint_s,
+        checkpoints: time.checkpoints,
         config: trainer.config().clone(),
         env: env_info,
-        stages,
+        stages: stages.begun().to_vec(),
         selection,
         recipe: r.clone(),
     };
-    let text =
-        toml::to_string(&record).map_err(|e| PpoError::Checkpoint(format!("run.toml: {e}")))?;
+    let text = toml::to_string(&record).map_err(|e| PpoError::codec("run.toml", e))?;
     write_atomic(&opts.out.join("run.toml"), text.as_bytes())?;
     Ok(RunSummary {
         record,

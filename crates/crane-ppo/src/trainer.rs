@@ -19,12 +19,12 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::PpoError;
-use crate::checkpoint::{
-    Checkpoint, CheckpointMeta, FORMAT_VERSION, LayoutInfo, Progress, Provenance,
-};
-use crate::config::PpoConfig;
+use crate::checkpoint::{Checkpoint, CheckpointMeta, FORMAT_VERSION, Progress, Provenance};
+use crate::config::{Gradient, PpoConfig};
 use crate::env::{EnvStep, PpoEnv};
+use crate::error::PpoError;
+use crate::grad::{Coefs, PlainNet, Rows};
+use crate::layout::LayoutInfo;
 use crate::loss::{GaeInput, clip_grad_norm, gae, ppo_loss};
 use crate::model::{ActorCritic, FastNet, normal, values};
 use crate::norm::{RewardScaler, RunningNorm};
@@ -81,8 +81,14 @@ pub struct IterationStats {
     pub learning_rate: f64,
     /// Wall time of the rollout (s).
     pub rollout_s: f64,
+    /// Of the rollout, the time stepping the environments (s); the rest is the policy's
+    /// forward passes, the noise and the bookkeeping.
+    pub env_s: f64,
     /// Wall time of the update (s).
     pub update_s: f64,
+    /// Of the update, the time in the optimiser's steps (s); the rest is the loss's
+    /// forward and backward passes and the minibatches' assembly.
+    pub optim_s: f64,
 }
 
 /// One environment with its own seed stream and episode counters, and how its episode
@@ -235,6 +241,9 @@ pub struct Trainer<E: PpoEnv> {
     recent: VecDeque<EpisodeStats>,
     /// The cap on the policy's log std, applied before every rollout (none: as learned).
     log_std_cap: Option<Vec<f64>>,
+    /// Time stepping environments and in the optimiser during the current iteration.
+    env_s: f64,
+    optim_s: f64,
 }
 
 impl<E: PpoEnv> Trainer<E> {
@@ -291,8 +300,8 @@ impl<E: PpoEnv> Trainer<E> {
             run_state,
         } = ckpt;
         let Some(state) = run_state else {
-            return Err(PpoError::Checkpoint(
-                "the checkpoint holds no run state (it was written by an older version) and cannot resume a run".into(),
+            return Err(PpoError::checkpoint(
+                "the checkpoint holds no run state (it was written by an older version) and cannot resume a run",
             ));
         };
         let cfg = meta.config.clone();
@@ -300,14 +309,14 @@ impl<E: PpoEnv> Trainer<E> {
         let provenance = meta.provenance();
         let (obs_dim, act_dim) = check_envs(&cfg, &envs, &meta.layout)?;
         if obs_dim != meta.obs_norm.dim() || act_dim != meta.act_dim {
-            return Err(PpoError::Checkpoint(format!(
+            return Err(PpoError::checkpoint(format!(
                 "checkpoint is for {} observations and {} actions, the environments have {obs_dim} and {act_dim}",
                 meta.obs_norm.dim(),
                 meta.act_dim
             )));
         }
         if state.slots.len() != cfg.n_envs {
-            return Err(PpoError::Checkpoint(format!(
+            return Err(PpoError::checkpoint(format!(
                 "the run state has {} environments, the run {}",
                 state.slots.len(),
                 cfg.n_envs
@@ -324,8 +333,8 @@ impl<E: PpoEnv> Trainer<E> {
                 &Device::flex(),
             )?),
             (Some(_), None) if meta.progress.iterations > 0 => {
-                return Err(PpoError::Checkpoint(
-                    "the run averages its weights (policy_average) but the checkpoint holds no averaged weights".into(),
+                return Err(PpoError::checkpoint(
+                    "the run averages its weights (policy_average) but the checkpoint holds no averaged weights",
                 ));
             }
             _ => None,
@@ -334,13 +343,13 @@ impl<E: PpoEnv> Trainer<E> {
         if let Some(bytes) = optimizer {
             optim = optim
                 .from_bytes(Bytes::from_bytes_vec(bytes))
-                .map_err(|e| PpoError::Checkpoint(format!("optimizer state: {e}")))?;
+                .map_err(|e| PpoError::codec("optimizer state", e))?;
         }
         let rew = match (cfg.norm_reward, meta.reward_scaler) {
             (true, Some(r)) if r.returns.len() == cfg.n_envs => Some(r),
             (true, _) => {
-                return Err(PpoError::Checkpoint(
-                    "the run scales its rewards but the checkpoint holds no reward scaler for its environments".into(),
+                return Err(PpoError::checkpoint(
+                    "the run scales its rewards but the checkpoint holds no reward scaler for its environments",
                 ));
             }
             (false, _) => None,
@@ -358,13 +367,13 @@ impl<E: PpoEnv> Trainer<E> {
             env.reset(reset_seed, o);
             let actions = unhex_f32(&st.actions)?;
             if !actions.len().is_multiple_of(act_dim) {
-                return Err(PpoError::Checkpoint(format!(
+                return Err(PpoError::checkpoint(format!(
                     "environment {e}: the replayed actions are not whole steps"
                 )));
             }
             for (k, a) in actions.chunks_exact(act_dim).enumerate() {
                 if env.step(a, o).ended() {
-                    return Err(PpoError::Checkpoint(format!(
+                    return Err(PpoError::checkpoint(format!(
                         "environment {e}: the replayed episode ended at step {}, before the checkpoint",
                         k + 1
                     )));
@@ -377,7 +386,7 @@ impl<E: PpoEnv> Trainer<E> {
                     .zip(o.iter())
                     .all(|(x, y)| x.to_bits() == y.to_bits());
             if !same {
-                return Err(PpoError::Checkpoint(format!(
+                return Err(PpoError::checkpoint(format!(
                     "environment {e}: the replayed episode does not arrive at the saved observation (a checkpoint of another build of the simulation?)"
                 )));
             }
@@ -508,6 +517,8 @@ impl<E: PpoEnv> Trainer<E> {
             progress,
             recent,
             log_std_cap: None,
+            env_s: 0.0,
+            optim_s: 0.0,
             cfg,
         }
     }
@@ -599,6 +610,8 @@ impl<E: PpoEnv> Trainer<E> {
         if let Some(cap) = &self.log_std_cap {
             self.model = self.model.clone().cap_log_std(cap);
         }
+        self.env_s = 0.0;
+        self.optim_s = 0.0;
         let t0 = Instant::now();
         let episodes = self.rollout()?;
         let rollout_s = t0.elapsed().as_secs_f64();
@@ -651,7 +664,9 @@ impl<E: PpoEnv> Trainer<E> {
             action_std,
             learning_rate: lr,
             rollout_s,
+            env_s: self.env_s,
             update_s,
+            optim_s: self.optim_s,
         })
     }
 
@@ -694,11 +709,13 @@ impl<E: PpoEnv> Trainer<E> {
                 self.buf.logp[i] = lp as f32;
                 self.buf.values[i] = value[e];
             }
+            let te = Instant::now();
             self.step_all(&env_actions, chunk);
+            self.env_s += te.elapsed().as_secs_f64();
             if self.obs_raw.iter().any(|x| !x.is_finite()) {
-                return Err(PpoError::Env(
-                    "an environment returned a non-finite observation".into(),
-                ));
+                return Err(PpoError::NonFinite {
+                    what: "observation",
+                });
             }
             for e in 0..n {
                 let out = self.outs[e];
@@ -712,9 +729,7 @@ impl<E: PpoEnv> Trainer<E> {
                 }
             }
             if raw_rewards.iter().any(|r| !r.is_finite()) {
-                return Err(PpoError::Env(
-                    "an environment returned a non-finite reward".into(),
-                ));
+                return Err(PpoError::NonFinite { what: "reward" });
             }
             if let Some(r) = &mut self.rew {
                 r.scale(&mut raw_rewards, &ended);
@@ -873,7 +888,8 @@ impl<E: PpoEnv> Trainer<E> {
         Ok(sums)
     }
 
-    /// One gradient step on a minibatch (advantages already normalised as wanted).
+    /// One gradient step on a minibatch (advantages already normalised as wanted), its
+    /// gradient computed as `cfg.gradient` says.
     pub fn learn(&mut self, mb: &Minibatch<'_>, lr: f64) -> Result<UpdateStats, PpoError> {
         let rows = mb.old_logp.len();
         let (d, a) = (self.obs_dim, self.act_dim);
@@ -886,6 +902,9 @@ impl<E: PpoEnv> Trainer<E> {
                 field: "minibatch".into(),
                 problem: "inconsistent lengths".into(),
             });
+        }
+        if self.cfg.gradient == Gradient::Plain {
+            return self.learn_plain(mb, lr);
         }
         let dev = &self.device;
         let obs = Tensor::<2>::from_data(TensorData::new(mb.obs.to_vec(), [rows, d]), dev);
@@ -911,14 +930,17 @@ impl<E: PpoEnv> Trainer<E> {
         let value_loss = f64::from(values(loss.value.clone().inner())[0]);
         let entropy = f64::from(values(loss.entropy.clone().inner())[0]);
         if !(policy_loss.is_finite() && value_loss.is_finite()) {
-            return Err(PpoError::Diverged(format!(
-                "loss is not finite (policy {policy_loss}, value {value_loss})"
-            )));
+            return Err(PpoError::Diverged {
+                policy_loss,
+                value_loss,
+            });
         }
         let grads = loss.total.backward();
         let mut grads = GradientsParams::from_grads(grads, &self.model);
         let grad_norm = clip_grad_norm(&self.model, &mut grads, self.cfg.max_grad_norm);
+        let to = Instant::now();
         self.model = self.optim.step(lr, self.model.clone(), grads);
+        self.optim_s += to.elapsed().as_secs_f64();
         let mut kl = 0.0;
         let mut clipped = 0usize;
         for (n, o) in new_logp.iter().zip(mb.old_logp) {
@@ -932,6 +954,65 @@ impl<E: PpoEnv> Trainer<E> {
             policy_loss,
             value_loss,
             entropy,
+            approx_kl: kl / rows as f64,
+            clip_fraction: clipped as f64 / rows as f64,
+            grad_norm,
+            explained_variance: f64::NAN,
+        })
+    }
+
+    /// [`Trainer::learn`] with the gradient of [`crate::grad`].
+    fn learn_plain(&mut self, mb: &Minibatch<'_>, lr: f64) -> Result<UpdateStats, PpoError> {
+        let rows = mb.old_logp.len();
+        let coefs = Coefs {
+            clip: self.cfg.clip_coef,
+            vf: self.cfg.vf_coef,
+            ent: self.cfg.ent_coef,
+        };
+        let batch = Rows {
+            obs: mb.obs,
+            actions: mb.actions,
+            old_logp: mb.old_logp,
+            advantages: mb.advantages,
+            returns: mb.returns,
+        };
+        let lg = PlainNet::new(&self.model).loss_grad(&batch, coefs, self.cfg.threads);
+        if !(lg.policy.is_finite() && lg.value.is_finite()) {
+            return Err(PpoError::Diverged {
+                policy_loss: lg.policy,
+                value_loss: lg.value,
+            });
+        }
+        let mut grad = lg.grad;
+        let grad_norm = grad
+            .iter()
+            .map(|&g| f64::from(g) * f64::from(g))
+            .sum::<f64>()
+            .sqrt();
+        let coef = self.cfg.max_grad_norm / (grad_norm + 1e-6);
+        if coef < 1.0 {
+            let f = coef as f32;
+            for g in &mut grad {
+                *g *= f;
+            }
+        }
+        let grads = plain_grads(&self.model, &grad);
+        let to = Instant::now();
+        self.model = self.optim.step(lr, self.model.clone(), grads);
+        self.optim_s += to.elapsed().as_secs_f64();
+        let mut kl = 0.0;
+        let mut clipped = 0usize;
+        for (n, o) in lg.new_logp.iter().zip(mb.old_logp) {
+            let lr_ = f64::from(n - o);
+            kl += lr_.exp_m1() - lr_;
+            if (lr_.exp() - 1.0).abs() > self.cfg.clip_coef {
+                clipped += 1;
+            }
+        }
+        Ok(UpdateStats {
+            policy_loss: lg.policy,
+            value_loss: lg.value,
+            entropy: lg.entropy,
             approx_kl: kl / rows as f64,
             clip_fraction: clipped as f64 / rows as f64,
             grad_norm,
@@ -981,7 +1062,7 @@ impl<E: PpoEnv> Trainer<E> {
         let optimizer = canonical_record(
             self.optim
                 .into_bytes()
-                .map_err(|e| PpoError::Checkpoint(format!("optimizer state: {e}")))?,
+                .map_err(|e| PpoError::codec("optimizer state", e))?,
         )?;
         Ok(Checkpoint {
             meta: CheckpointMeta {
@@ -1010,7 +1091,7 @@ impl<E: PpoEnv> Trainer<E> {
 /// A burnpack buffer with its tensors in name order (burn writes the optimiser's in
 /// hash-map order, so two identical runs would write different bytes).
 fn canonical_record(bytes: Bytes) -> Result<Vec<u8>, PpoError> {
-    let err = |e: burn_pack::Error| PpoError::Checkpoint(format!("optimizer state: {e}"));
+    let err = |e: burn_pack::Error| PpoError::codec("optimizer state", e);
     let reader = burn_pack::Reader::from_bytes(bytes).map_err(err)?;
     let scalars = reader.scalars().clone();
     let metadata = reader.metadata().clone();
@@ -1057,20 +1138,49 @@ fn check_envs<E: PpoEnv>(
         .iter()
         .any(|e| e.obs_dim() != obs_dim || e.act_dim() != act_dim)
     {
-        return Err(PpoError::Env("environments differ in shape".into()));
+        return Err(PpoError::EnvShapes);
     }
     if obs_dim != layout.len {
-        return Err(PpoError::Env(format!(
-            "environments give {obs_dim} observations, layout `{}` has {}",
-            layout.name, layout.len
-        )));
+        return Err(PpoError::ObsLength {
+            given: obs_dim,
+            layout: layout.name.clone(),
+            expected: layout.len,
+        });
     }
     if act_dim == 0 {
-        return Err(PpoError::Env(
-            "environments have no action components".into(),
-        ));
+        return Err(PpoError::NoActions);
     }
     Ok((obs_dim, act_dim))
+}
+
+/// A flat gradient in the order of [`ActorCritic::parameters`] as burn's gradients of
+/// `model`'s parameters.
+fn plain_grads(model: &ActorCritic, flat: &[f32]) -> GradientsParams {
+    struct Register<'a> {
+        flat: &'a [f32],
+        at: usize,
+        out: GradientsParams,
+        device: Device,
+    }
+    impl burn::module::ModuleVisitor for Register<'_> {
+        fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
+            let shape = p.val().shape();
+            let n = shape.num_elements();
+            let v = self.flat[self.at..self.at + n].to_vec();
+            let t = Tensor::<D>::from_data(TensorData::new(v, shape), &self.device);
+            self.out.register(p.id, t);
+            self.at += n;
+        }
+    }
+    let mut r = Register {
+        flat,
+        at: 0,
+        out: GradientsParams::new(),
+        device: Device::flex(),
+    };
+    burn::module::Module::visit(model, &mut r);
+    debug_assert_eq!(r.at, flat.len(), "a gradient of another network's shape");
+    r.out
 }
 
 /// One minibatch for [`Trainer::learn`], row after row.
@@ -1144,7 +1254,7 @@ impl ActorCritic {
         let bytes = self
             .into_record()
             .into_bytes()
-            .map_err(|e| PpoError::Checkpoint(format!("weights: {e}")))?;
+            .map_err(|e| PpoError::codec("weights", e))?;
         Ok(bytes.to_vec())
     }
 
@@ -1164,8 +1274,8 @@ impl ActorCritic {
     /// This network with the weights read from burnpack `bytes` (shapes must match).
     pub fn load_bytes(self, bytes: Vec<u8>) -> Result<ActorCritic, PpoError> {
         let record = burn::store::ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes))
-            .map_err(|e| PpoError::Checkpoint(format!("weights: {e}")))?;
+            .map_err(|e| PpoError::codec("weights", e))?;
         self.try_load_record(record)
-            .map_err(|e| PpoError::Checkpoint(format!("weights: {e}")))
+            .map_err(|e| PpoError::codec("weights", e))
     }
 }

@@ -1,7 +1,9 @@
-//! The committed recipes reproduce the committed models: every run under `results/models`
-//! (`<recipe>/seed<k>/`) names its recipe and seed; the recipe resolves to the run's PPO configuration, reward
-//! terms, scenes and curriculum as its `run.toml` records them, and a short prefix of the
-//! recipe's run writes the same learning-curve rows, byte for byte.
+//! The committed recipes are the committed runs' recipes: every run under `results/models`
+//! (`<recipe>/seed<k>/`) names its recipe and seed; the recipe resolves to the run's PPO
+//! configuration, reward terms, scenes and curriculum as its `run.toml` records them, and a
+//! prefix of the recipe's run (its first two rollouts and one update) writes the same
+//! learning-curve rows, byte for byte. The whole run is not repeated here: that is
+//! `train-ppo` with the recipe and seed, whose curve and model the committed ones are.
 
 use std::path::{Path, PathBuf};
 

@@ -650,7 +650,7 @@ fn a_stage_reward_term_holds_from_the_next_episode() {
         p4: Some(200.0),
         ..Default::default()
     };
-    assert!(env.set_stage_reward(&bad).unwrap_err().contains("p4"));
+    assert_eq!(env.set_stage_reward(&bad).unwrap_err().term, "reward.p4");
     assert_eq!(run(&mut env, &mut obs).0, given);
 }
 
