@@ -149,11 +149,22 @@ fn five_episodes_write_tidy_csv_and_plots() {
         &sh[..DESIGN_SUMMARY_COLUMNS.len()],
         DESIGN_SUMMARY_COLUMNS.map(String::from).as_slice()
     );
-    // Each successful episode took at least its transport-time lower bound.
-    for r in rows.iter().filter(|r| r[col(&h, "success")] == "1") {
+    // Each successful episode took at least its transport-time lower bound, and its
+    // ratio is its time over the bound (to the cells' decimals).
+    let ok: Vec<&Vec<String>> = rows
+        .iter()
+        .filter(|r| r[col(&h, "success")] == "1")
+        .collect();
+    assert!(
+        !ok.is_empty(),
+        "no successful episode to check against its bound"
+    );
+    for r in ok {
         let ratio: f64 = r[col(&h, "time_ratio")].parse().expect("time_ratio");
         let lb: f64 = r[col(&h, "time_lb_s")].parse().expect("time_lb_s");
-        assert!(ratio >= 1.0 && lb > 0.0, "{r:?}");
+        let t: f64 = r[col(&h, "time_s")].parse().expect("time_s");
+        assert!(lb > 0.0 && t >= lb && ratio >= 1.0, "{r:?}");
+        assert!((ratio - t / lb).abs() < 2e-3 * ratio, "{r:?}");
     }
     assert_eq!(srows.len(), planners.len());
     for s in &srows {

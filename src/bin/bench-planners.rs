@@ -267,7 +267,7 @@ fn list(registry: &Registry) {
     );
     println!("planners:");
     for e in &registry.entries {
-        let note = match (e.available)() {
+        let note = match e.available() {
             Ok(()) => String::new(),
             Err(why) => format!(" [unavailable: {why}]"),
         };

@@ -13,8 +13,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::error::BenchError;
 
+use crate::meta::{FamilyMeta, Machine, RunMeta, ScenarioMeta};
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
-use crate::output::{PendingFiles, episodes_csv, git_revision, machine, summary_csv, versions};
+use crate::output::{PendingFiles, commit, csv, episodes_csv, git_revision, summary_csv};
 use crate::plots::{self, View};
 use crate::registry::{PlannerEntry, Registry};
 use crate::run::{RunConfig, run_scenario_jobs};
@@ -161,7 +162,7 @@ impl Request {
         let axes = parse_all(&self.sweep, Axis::parse)?;
         let grid = Grid::new(axes).map_err(|problem| BenchError::Request {
             what: "--sweep".into(),
-            problem,
+            problem: problem.to_string(),
         })?;
         let family_file = self.scenario.strip_prefix(FAMILY_PREFIX);
         if self.scenes.is_some() && family_file.is_none() {
@@ -262,13 +263,16 @@ impl Request {
     }
 }
 
-fn parse_all<T>(specs: &[String], f: fn(&str) -> Result<T, String>) -> Result<Vec<T>, BenchError> {
+fn parse_all<T, E: std::fmt::Display>(
+    specs: &[String],
+    f: fn(&str) -> Result<T, E>,
+) -> Result<Vec<T>, BenchError> {
     specs
         .iter()
         .map(|s| {
             f(s).map_err(|problem| BenchError::Request {
                 what: s.clone(),
-                problem,
+                problem: problem.to_string(),
             })
         })
         .collect()
@@ -295,7 +299,7 @@ pub struct BenchReport {
 pub fn preflight(scenarios: &[Arc<Scenario>], planners: &[PlannerEntry]) -> Result<(), BenchError> {
     for s in scenarios {
         for e in planners {
-            (e.build)(s).map_err(|source| BenchError::Build {
+            e.build(s).map_err(|source| BenchError::Build {
                 planner: e.name.to_string(),
                 scenario: s.name.clone(),
                 source: Box::new(source),
@@ -354,7 +358,7 @@ fn write_run(
         }
     }
     let summaries = Summary::all(&records);
-    let pooled = pooled_by_model(&records);
+    let pooled = pooled_by_model(&records, &plan.planners);
     let mut files = PendingFiles::default();
     let out = &plan.out;
     add_tables(&mut files, out, &records, &summaries)?;
@@ -382,41 +386,42 @@ fn write_run(
             (plan.criterion, plan.plots && whole),
         )?;
     }
-    let mut doc = serde_json::json!({
-        "tool": "bench-planners",
-        "git_revision": git_revision(),
-        "versions": versions(),
-        "planners": plan.planners.iter().map(|e| e.name).collect::<Vec<_>>(),
-        "scenarios": scenarios_meta(runs, &plan.planners)?,
-        "threads": plan.threads.get(),
-        "timings": plan.timings,
-        "success_criterion": plan.criterion.name(),
-        "wall_time_s": if plan.timings { wall_s } else { 0.0 },
-        "machine": machine(),
-    });
-    if let Some(req) = &plan.request {
-        doc["request"] = serde_json::to_value(req)?;
-    }
+    let mut meta = RunMeta {
+        tool: "bench-planners".into(),
+        git_revision: git_revision(),
+        versions: crate::meta::versions(),
+        planners: plan.planners.iter().map(|e| e.name.to_string()).collect(),
+        scenarios: ScenarioMeta::of_runs(runs, &plan.planners),
+        threads: plan.threads.get(),
+        timings: plan.timings,
+        success_criterion: plan.criterion,
+        wall_time_s: if plan.timings { wall_s } else { 0.0 },
+        machine: Machine::here(),
+        request: plan.request.clone(),
+        family: None,
+        shard: None,
+        merged_from: None,
+    };
     if let Some(f) = &plan.family {
-        doc["family"] = serde_json::json!({
-            "name": f.name,
-            "description": f.description,
-            "file": f.file.display().to_string(),
-            "scenes": plan.scenarios.len(),
+        meta.family = Some(FamilyMeta {
+            name: f.name.clone(),
+            description: f.description.clone(),
+            file: f.file.display().to_string(),
+            scenes: plan.scenarios.len(),
         });
         add_family_outputs(&mut files, out, f, (runs, &pooled), plan.plots && whole)?;
     }
     if !whole {
-        doc["shard"] = serde_json::to_value(plan.shard)?;
+        meta.shard = Some(plan.shard);
         files.add(
             out.join("records.bin"),
             crate::shard::records_bytes(&records),
         );
     }
     if let Some(dirs) = merged {
-        doc["merged_from"] = dirs.iter().map(|d| d.display().to_string()).collect();
+        meta.merged_from = Some(dirs.iter().map(|d| d.display().to_string()).collect());
     }
-    files.add(out.join("meta.json"), serde_json::to_vec_pretty(&doc)?);
+    files.add(out.join("meta.json"), crate::meta::json_bytes(&meta)?);
     if plan.plots && whole && plan.sweep.is_none() && plan.family.is_none() {
         let title = "Success rate (95 % Wilson interval)";
         add_plots(
@@ -590,42 +595,64 @@ pub fn merge(
     threads: NonZeroUsize,
 ) -> Result<BenchReport, BenchError> {
     let refuse = |problem: String| BenchError::Merge { problem };
-    let mut metas = Vec::new();
+    let mut metas: Vec<RunMeta> = Vec::new();
     for d in dirs {
         let path = d.join("meta.json");
         let text = std::fs::read(&path).map_err(|e| refuse(format!("{}: {e}", path.display())))?;
-        let meta: serde_json::Value = serde_json::from_slice(&text)
+        let meta = serde_json::from_slice(&text)
             .map_err(|e| refuse(format!("{}: {e}", path.display())))?;
         metas.push(meta);
     }
     let Some(first) = metas.first() else {
         return Err(refuse("name the shard directories to merge".into()));
     };
+    fn json<T: Serialize>(v: &T) -> String {
+        serde_json::to_string(v).unwrap_or_default()
+    }
     for (d, m) in dirs.iter().zip(&metas) {
-        for key in ["tool", "git_revision", "versions", "request", "planners"] {
-            if m.get(key) != first.get(key) {
-                return Err(refuse(format!(
-                    "{} differs from {} in `{key}`: {} against {}",
-                    d.display(),
-                    dirs[0].display(),
-                    m.get(key).unwrap_or(&serde_json::Value::Null),
-                    first.get(key).unwrap_or(&serde_json::Value::Null)
-                )));
-            }
+        let differs = |key: &str, a: String, b: String| {
+            refuse(format!(
+                "{} differs from {} in `{key}`: {a} against {b}",
+                d.display(),
+                dirs[0].display(),
+            ))
+        };
+        if m.tool != first.tool {
+            return Err(differs("tool", json(&m.tool), json(&first.tool)));
+        }
+        if m.git_revision != first.git_revision {
+            return Err(differs(
+                "git_revision",
+                json(&m.git_revision),
+                json(&first.git_revision),
+            ));
+        }
+        if m.versions != first.versions {
+            return Err(differs(
+                "versions",
+                json(&m.versions),
+                json(&first.versions),
+            ));
+        }
+        if m.request != first.request {
+            return Err(differs("request", json(&m.request), json(&first.request)));
+        }
+        if m.planners != first.planners {
+            return Err(differs(
+                "planners",
+                json(&m.planners),
+                json(&first.planners),
+            ));
         }
     }
     let mut shards = Vec::new();
     for (d, m) in dirs.iter().zip(&metas) {
-        let shard: Shard = m
-            .get("shard")
-            .cloned()
-            .and_then(|v| serde_json::from_value(v).ok())
-            .ok_or_else(|| {
-                refuse(format!(
-                    "{} is not a shard's output (no `shard` in meta.json)",
-                    d.display()
-                ))
-            })?;
+        let shard = m.shard.ok_or_else(|| {
+            refuse(format!(
+                "{} is not a shard's output (no `shard` in meta.json)",
+                d.display()
+            ))
+        })?;
         shards.push(shard);
     }
     let count = shards[0].count;
@@ -648,16 +675,12 @@ pub fn merge(
     if let Some(missing) = seen.iter().position(|x| !x) {
         return Err(refuse(format!("shard {missing}/{count} is missing")));
     }
-    let request: Request = first
-        .get("request")
-        .cloned()
-        .and_then(|v| serde_json::from_value(v).ok())
-        .ok_or_else(|| {
-            refuse(format!(
-                "{}: meta.json has no readable `request`",
-                dirs[0].display()
-            ))
-        })?;
+    let request: Request = first.request.clone().ok_or_else(|| {
+        refuse(format!(
+            "{}: meta.json has no readable `request`",
+            dirs[0].display()
+        ))
+    })?;
     let plan = request.plan(
         registry,
         Some(&request.planners),
@@ -667,7 +690,8 @@ pub fn merge(
     for d in dirs {
         let path = d.join("records.bin");
         let bytes = std::fs::read(&path).map_err(|e| refuse(format!("{}: {e}", path.display())))?;
-        records.extend(crate::shard::read_records(&bytes, &path).map_err(refuse)?);
+        records
+            .extend(crate::shard::read_records(&bytes, &path).map_err(|e| refuse(e.to_string()))?);
     }
     // The whole run's order: scenarios, then planners, then episodes.
     let scenario_at = |name: &str| plan.scenarios.iter().position(|s| s.name == name);
@@ -711,13 +735,10 @@ pub fn merge(
             )
         })
         .collect();
-    let wall_s: f64 = metas
-        .iter()
-        .filter_map(|m| m.get("wall_time_s").and_then(serde_json::Value::as_f64))
-        .sum();
+    let wall_s: f64 = metas.iter().map(|m| m.wall_time_s).sum();
     let shard_traces = if plan.traces.is_on() {
         let order = |s: &str, p: &str, e: u32| Some((scenario_at(s)?, planner_at(p)?, e));
-        Some(crate::trace::merge_traces(dirs, out, &order).map_err(refuse)?)
+        Some(crate::trace::merge_traces(dirs, out, &order).map_err(|e| refuse(e.to_string()))?)
     } else {
         None
     };
@@ -733,19 +754,22 @@ pub fn merge(
 
 /// `records` with each PPO seed entry's episodes under its model's name
 /// (`ppo-model1-s3` as `ppo-model1`).
-pub(crate) fn pooled_by_model(records: &[EpisodeRecord]) -> Vec<EpisodeRecord> {
+pub(crate) fn pooled_by_model(
+    records: &[EpisodeRecord],
+    entries: &[PlannerEntry],
+) -> Vec<EpisodeRecord> {
     records
         .iter()
         .map(|r| EpisodeRecord {
-            planner: crate::registry::group_of(&r.planner)
-                .unwrap_or(&r.planner)
-                .to_string(),
+            planner: entries
+                .iter()
+                .find(|e| e.name == r.planner)
+                .map_or_else(|| r.planner.clone(), |e| e.group().to_string()),
             ..r.clone()
         })
         .collect()
 }
 
-/// The bytes of the CSV file `file`, or the error naming it.
 /// Queues `episodes.csv` and `summary.csv` of a run under `out`.
 pub(crate) fn add_tables(
     files: &mut PendingFiles,
@@ -762,21 +786,6 @@ pub(crate) fn add_tables(
         csv("summary.csv", summary_csv(summaries))?,
     );
     Ok(())
-}
-
-pub(crate) fn csv(
-    file: &'static str,
-    bytes: std::io::Result<Vec<u8>>,
-) -> Result<Vec<u8>, BenchError> {
-    bytes.map_err(|source| BenchError::Csv { file, source })
-}
-
-/// Writes the queued files into `out`.
-pub(crate) fn commit(files: PendingFiles, out: &Path) -> Result<Vec<PathBuf>, BenchError> {
-    files.commit().map_err(|source| BenchError::Write {
-        dir: out.to_path_buf(),
-        source,
-    })
 }
 
 /// How the scenarios of a run are swept.
@@ -871,46 +880,6 @@ pub(crate) fn run_shard(
     Ok((records, runs))
 }
 
-/// The `scenarios` entries of `meta.json`: file, episodes, seed and every planner's
-/// resolved configuration ([`crate::registry::PlannerConfig`] as JSON), or
-/// `{"error": why}` for a planner that could not be built for the scenario.
-pub(crate) fn scenarios_meta(
-    runs: &[(Arc<Scenario>, RunConfig)],
-    planners: &[PlannerEntry],
-) -> Result<Vec<serde_json::Value>, BenchError> {
-    let mut out = Vec::new();
-    for (s, cfg) in runs {
-        let mut configs = serde_json::Map::new();
-        for e in planners {
-            let c = match (e.build)(s) {
-                Ok(pair) => serde_json::to_value(&pair.config)?,
-                Err(why) => serde_json::json!({ "error": why.to_string() }),
-            };
-            configs.insert(e.name.to_string(), c);
-        }
-        let mut doc = serde_json::json!({
-            "name": s.name,
-            "file": s.source.display().to_string(),
-            "episodes": cfg.episodes,
-            "seed": cfg.seed,
-            "planner_configs": configs,
-        });
-        if !s.overrides.is_empty() {
-            doc["overrides"] = s.overrides.iter().map(ToString::to_string).collect();
-        }
-        let d = &s.disturbances;
-        if d.is_on() {
-            doc["disturbances"] = serde_json::json!({
-                "wind": d.wind,
-                "noise": d.noise,
-                "actuators": d.actuators,
-            });
-        }
-        out.push(doc);
-    }
-    Ok(out)
-}
-
 /// Queues the figures of a run: success rates (titled `success_title`, with `reference`
 /// values, (planner, scenario, rate), marked beside the bars), time and swing box plots and, per
 /// scenario, the lift paths from above and from the side, and (with `swing_traces`) the
@@ -937,8 +906,8 @@ pub(crate) fn add_plots(
         &|a| plots::success(a, summaries, success_title, reference),
         &|a| plots::success(a, summaries, success_title, reference),
     )?);
-    let time = |r: &EpisodeRecord| r.time_s;
-    let swing = |r: &EpisodeRecord| r.max_swing_deg;
+    let time = |r: &EpisodeRecord| r.metrics.time_s;
+    let swing = |r: &EpisodeRecord| r.metrics.max_swing_deg;
     let t_title = "Time to target (successful episodes)";
     let s_title = "Largest swing (successful episodes)";
     add(plots::render(

@@ -27,6 +27,8 @@
 
 pub mod bench;
 pub mod error;
+pub mod mesh;
+pub mod meta;
 pub mod metrics;
 pub mod output;
 pub mod paper;
@@ -38,10 +40,11 @@ pub mod run;
 pub mod shard;
 pub mod stats;
 pub mod sweep;
+pub mod table;
 pub mod trace;
 
 pub use bench::{BenchPlan, BenchReport, run_benchmark};
 pub use error::{BenchError, BuildError, Unavailable};
 pub use metrics::{Criterion, EpisodeRecord, RecordOutcome, Summary};
-pub use registry::{PlannerConfig, PlannerEntry, Registry};
+pub use registry::{EntryKind, PlannerConfig, PlannerEntry, PpoModel, Registry};
 pub use run::{RunConfig, run_scenario};

@@ -1,14 +1,15 @@
 //! Per-episode records and per-(scenario, planner) summaries.
 
 use crane_core::{DVec3, Outcome};
-use crane_sim::EpisodeSummary;
+use crane_sim::{EpisodeMetrics, EpisodeSummary};
 
 /// How an episode of the harness ended: the kinds of [`Outcome`] and `error` (the
 /// planner could not be built, or it failed or panicked). `episodes.csv` writes it as
 /// its [`label`](Self::label).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum RecordOutcome {
     /// [`Outcome::Reached`].
+    #[default]
     Reached,
     /// [`Outcome::Collision`] (what was hit is the record's `detail`).
     Collision,
@@ -94,8 +95,26 @@ impl std::str::FromStr for RecordOutcome {
     }
 }
 
-/// One episode's row of `episodes.csv`.
-#[derive(Debug, Clone, PartialEq)]
+impl serde::Serialize for RecordOutcome {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.label())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for RecordOutcome {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<RecordOutcome, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+/// One episode's row of `episodes.csv`, and of a shard's `records.bin`: the fields in
+/// the order of the columns, each with its cell's format (`crane_core::cells`); the
+/// runner's [`EpisodeMetrics`] sit in the middle, their columns inline. A field added
+/// here (or to [`EpisodeMetrics`]) is a column of both, read back by both, with
+/// nothing else to change.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeRecord {
     /// Scenario name.
     pub scenario: String,
@@ -105,61 +124,56 @@ pub struct EpisodeRecord {
     pub episode: u32,
     /// The target's seed.
     pub seed: u64,
-    /// Target of the payload centre (m).
+    /// Target of the payload centre (m): `target_x_m`, `target_y_m`, `target_z_m`.
+    #[serde(with = "crate::table::target")]
     pub target: DVec3,
     /// How the episode ended.
     pub outcome: RecordOutcome,
+    /// Whether the episode counts as a success under the run's criterion.
+    #[serde(with = "crane_core::cells::flag")]
+    pub success: bool,
+    /// What the runner measured (and the planning time).
+    pub metrics: EpisodeMetrics,
     /// What was hit, for collisions; the error message for errors.
     pub detail: String,
-    /// Simulated time to the end (s).
-    pub time_s: f64,
     /// The task's transport-time lower bound on this crane
     /// (`crane_core::transport_time_lower_bound`, s).
+    #[serde(with = "crane_core::cells::dp2")]
     pub time_lb_s: f64,
-    /// Whether the episode counts as a success under the run's criterion.
-    pub success: bool,
+    /// Time to reach the target over its lower bound (NaN when it did not reach).
+    #[serde(with = "crane_core::cells::dp3")]
+    pub time_ratio: f64,
     /// The payload reached the target (the paper's criterion).
+    #[serde(with = "crane_core::cells::flag")]
     pub reached: bool,
     /// The payload was placed: within the placement limits at the end of the placement
     /// window after reaching (the scenario's `[success]`).
+    #[serde(with = "crane_core::cells::flag")]
     pub placed: bool,
     /// Distance from the payload centre to the target at the end of the placement window
     /// (m; NaN without one).
+    #[serde(with = "crane_core::cells::dp4")]
     pub settle_error_m: f64,
     /// Payload speed at the end of the placement window (m/s; NaN without one).
+    #[serde(with = "crane_core::cells::dp4")]
     pub payload_speed_m_s: f64,
     /// Time to placement: from which the payload stayed within the limits to the end of
     /// the window (s; NaN when not placed).
+    #[serde(with = "crane_core::cells::dp2")]
     pub place_time_s: f64,
-    /// Control steps.
-    pub steps: u32,
-    /// Payload path length (m).
-    pub path_m: f64,
-    /// Largest swing (deg).
-    pub max_swing_deg: f64,
-    /// RMS swing (deg).
-    pub rms_swing_deg: f64,
-    /// Swing at the end (deg).
-    pub residual_swing_deg: f64,
-    /// Distance to the target at the end (m).
-    pub final_error_m: f64,
-    /// Smallest clearance to obstacles and environment (m; empty when none).
-    pub min_clearance_m: f64,
-    /// Path planning wall time (ms).
-    pub plan_ms: f64,
-    /// Mean decision wall time (us).
-    pub act_us_mean: f64,
-    /// Largest decision wall time (us).
-    pub act_us_max: f64,
-    /// Controller fallbacks (safe actions after failed solves).
-    pub fallbacks: u64,
+    /// Time to placement over the lower bound (NaN when not placed).
+    #[serde(with = "crane_core::cells::dp3")]
+    pub place_time_ratio: f64,
     /// Steps up to the end or the first reach whose swing passed the plan's swing
-    /// envelope; `None` for planners whose plan assumes none.
+    /// envelope; none (an empty cell) for planners whose plan assumes none.
     pub envelope_exceeded_steps: Option<u32>,
-    /// The episode's trace at `f32` precision, kept for plots (not written to the CSV).
+    /// The episode's trace at `f32` precision, kept for plots (not a column: a shard's
+    /// records carry it beside the record).
+    #[serde(skip)]
     pub trace: Vec<crane_sim::TraceSample>,
     /// The full trace, for the episodes a run traces (`--traces`); taken out and
     /// written to `traces/` with the rest of the run's files.
+    #[serde(skip)]
     pub full: Option<Box<crate::trace::EpisodeTrace>>,
 }
 
@@ -206,41 +220,41 @@ impl EpisodeRecord {
         self.success
     }
 
-    /// Time to reach the target over its lower bound (NaN when it did not reach).
-    pub fn time_ratio(&self) -> f64 {
-        if self.reached && self.time_lb_s > 0.0 {
-            self.time_s / self.time_lb_s
+    /// Sets the task's transport-time lower bound and the time ratios over it.
+    pub fn set_time_bound(&mut self, time_lb_s: f64) {
+        self.time_lb_s = time_lb_s;
+        let ok = time_lb_s > 0.0;
+        self.time_ratio = if self.reached && ok {
+            self.metrics.time_s / time_lb_s
         } else {
             f64::NAN
-        }
-    }
-
-    /// Time to placement over the lower bound (NaN when not placed).
-    pub fn place_time_ratio(&self) -> f64 {
-        if self.placed && self.time_lb_s > 0.0 {
-            self.place_time_s / self.time_lb_s
+        };
+        self.place_time_ratio = if self.placed && ok {
+            self.place_time_s / time_lb_s
         } else {
             f64::NAN
-        }
+        };
     }
 
-    /// A record from a simulated episode, its success judged by `criterion`.
+    /// A record from a simulated episode, its success judged by `criterion`; the
+    /// planning time is the metrics' `plan_ms`, the time bound unset (NaN, see
+    /// [`Self::set_time_bound`]).
     pub fn from_summary(
         ids: (&str, &str, u32, u64, DVec3),
         s: EpisodeSummary,
-        plan_ms: f64,
         criterion: Criterion,
     ) -> EpisodeRecord {
+        let m = &s.metrics;
         let mut detail = match &s.outcome {
             Outcome::Collision { with, by } => format!("{by} hit {with}"),
             Outcome::Reached => String::new(),
             Outcome::SwingLimit => format!(
                 "the swing reached {:.1} deg, past the scenario's limit (theta_thr)",
-                s.max_swing_deg
+                m.max_swing_deg
             ),
             Outcome::Timeout => format!(
                 "timeout after {} steps ({:.1} s), {:.2} m from the target",
-                s.steps, s.time_s, s.final_error_m
+                m.steps, m.time_s, m.final_error_m
             ),
             Outcome::Unreachable => "the target is outside the crane's reach".into(),
             Outcome::PlanFailed => "no plan, or the controller refused the task".into(),
@@ -263,9 +277,6 @@ impl EpisodeRecord {
                 ),
             };
         }
-        let settle_error_m = p.map_or(f64::NAN, |p| p.error_m);
-        let payload_speed_m_s = p.map_or(f64::NAN, |p| p.payload_speed_m_s);
-        let place_time_s = p.and_then(|p| p.time_s).unwrap_or(f64::NAN);
         EpisodeRecord {
             scenario: ids.0.to_string(),
             planner: ids.1.to_string(),
@@ -273,29 +284,20 @@ impl EpisodeRecord {
             seed: ids.3,
             target: ids.4,
             outcome: RecordOutcome::of(&s.outcome),
-            detail,
-            time_s: s.time_s,
-            time_lb_s: f64::NAN,
             success: match criterion {
                 Criterion::Reach => reached,
                 Criterion::Place => placed,
             },
+            metrics: s.metrics,
+            detail,
+            time_lb_s: f64::NAN,
+            time_ratio: f64::NAN,
             reached,
             placed,
-            settle_error_m,
-            payload_speed_m_s,
-            place_time_s,
-            steps: s.steps,
-            path_m: s.path_m,
-            max_swing_deg: s.max_swing_deg,
-            rms_swing_deg: s.rms_swing_deg,
-            residual_swing_deg: s.residual_swing_deg,
-            final_error_m: s.final_error_m,
-            min_clearance_m: s.min_clearance_m,
-            plan_ms,
-            act_us_mean: s.act_us_mean,
-            act_us_max: s.act_us_max,
-            fallbacks: s.fallbacks,
+            settle_error_m: p.map_or(f64::NAN, |p| p.error_m),
+            payload_speed_m_s: p.map_or(f64::NAN, |p| p.payload_speed_m_s),
+            place_time_s: p.and_then(|p| p.time_s).unwrap_or(f64::NAN),
+            place_time_ratio: f64::NAN,
             envelope_exceeded_steps: s.envelope_exceeded_steps,
             // Kept at f32 precision, as shards store them (crate::shard), so that merged
             // shards draw the plots of the whole run.
@@ -309,7 +311,6 @@ impl EpisodeRecord {
         let mut r = Self::from_summary(
             ids,
             EpisodeSummary::before_start(Outcome::PlanFailed, f64::INFINITY),
-            0.0,
             Criterion::Reach,
         );
         r.outcome = RecordOutcome::Error;
@@ -318,8 +319,9 @@ impl EpisodeRecord {
     }
 }
 
-/// One row of `summary.csv`.
-#[derive(Debug, Clone, PartialEq)]
+/// One row of `summary.csv`: the fields in the order of the columns, each with its
+/// cell's format (see [`EpisodeRecord`]).
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
@@ -327,35 +329,49 @@ pub struct Summary {
     pub planner: String,
     /// Episodes run.
     pub episodes: u32,
-    /// Episodes that reached the target.
+    /// Episodes that succeeded under the run's criterion.
     pub successes: u32,
     /// successes / episodes.
+    #[serde(with = "crane_core::cells::dp4")]
     pub success_rate: f64,
     /// Lower end of the 95 % Wilson interval.
+    #[serde(with = "crane_core::cells::dp4")]
     pub success_ci_low: f64,
     /// Upper end of the 95 % Wilson interval.
+    #[serde(with = "crane_core::cells::dp4")]
     pub success_ci_high: f64,
-    /// Share of the episodes that reached the target, with its 95 % Wilson interval.
-    pub reach_rate: [f64; 3],
-    /// Share of the episodes that placed the payload, with its 95 % Wilson interval.
-    pub placement_rate: [f64; 3],
-    /// Median over placed episodes of the time to placement over the lower bound.
-    pub place_time_ratio_median: f64,
     /// Time to target over successes: median, first and third quartile (s).
+    #[serde(with = "crate::table::time_s_quartiles")]
     pub time_s: [f64; 3],
-    /// Median over successes of the time to target over its lower bound.
-    pub time_ratio_median: f64,
     /// Largest swing over successes: median, q1, q3 (deg).
+    #[serde(with = "crate::table::max_swing_quartiles")]
     pub max_swing_deg: [f64; 3],
     /// Mean planning time (ms).
+    #[serde(with = "crane_core::cells::dp3")]
     pub plan_ms_mean: f64,
     /// Mean decision time (us).
+    #[serde(with = "crane_core::cells::dp2")]
     pub act_us_mean: f64,
+    /// Median over the episodes that reached the target of the time to target over its
+    /// lower bound.
+    #[serde(with = "crane_core::cells::dp3")]
+    pub time_ratio_median: f64,
+    /// Share of the episodes that reached the target, with its 95 % Wilson interval.
+    #[serde(with = "crate::table::reach_rate")]
+    pub reach_rate: [f64; 3],
+    /// Share of the episodes that placed the payload, with its 95 % Wilson interval.
+    #[serde(with = "crate::table::placement_rate")]
+    pub placement_rate: [f64; 3],
+    /// Median over placed episodes of the time to placement over the lower bound.
+    #[serde(with = "crane_core::cells::dp3")]
+    pub place_time_ratio_median: f64,
     /// Of the episodes whose plan assumed a swing envelope, the share in which the swing
     /// left it at least once (NaN when no plan assumed one).
+    #[serde(with = "crane_core::cells::dp4")]
     pub envelope_exceeded_rate: f64,
     /// Median swing at the end (at the end of the placement window where there is one)
     /// over the successful episodes (deg).
+    #[serde(with = "crane_core::cells::dp4")]
     pub residual_swing_deg_median: f64,
 }
 
@@ -409,8 +425,8 @@ impl Summary {
         let ok: Vec<&&EpisodeRecord> = records.iter().filter(|r| r.success()).collect();
         let successes = ok.len() as u32;
         let (lo, hi) = wilson(successes, episodes);
-        let times: Vec<f64> = ok.iter().map(|r| r.time_s).collect();
-        let swings: Vec<f64> = ok.iter().map(|r| r.max_swing_deg).collect();
+        let times: Vec<f64> = ok.iter().map(|r| r.metrics.time_s).collect();
+        let swings: Vec<f64> = ok.iter().map(|r| r.metrics.max_swing_deg).collect();
         Summary {
             scenario: first.map(|r| r.scenario.clone()).unwrap_or_default(),
             planner: first.map(|r| r.planner.clone()).unwrap_or_default(),
@@ -428,7 +444,7 @@ impl Summary {
                 &records
                     .iter()
                     .filter(|r| r.reached)
-                    .map(|r| r.time_ratio())
+                    .map(|r| r.time_ratio)
                     .collect::<Vec<_>>(),
             )[0],
             reach_rate: rate(records.iter().filter(|r| r.reached).count(), episodes),
@@ -437,14 +453,16 @@ impl Summary {
                 &records
                     .iter()
                     .filter(|r| r.placed)
-                    .map(|r| r.place_time_ratio())
+                    .map(|r| r.place_time_ratio)
                     .collect::<Vec<_>>(),
             )[0],
             max_swing_deg: quartiles(&swings),
-            plan_ms_mean: mean(records.iter().map(|r| r.plan_ms)),
-            act_us_mean: mean(records.iter().map(|r| r.act_us_mean)),
+            plan_ms_mean: mean(records.iter().map(|r| r.metrics.plan_ms)),
+            act_us_mean: mean(records.iter().map(|r| r.metrics.act_us_mean)),
             residual_swing_deg_median: quartiles(
-                &ok.iter().map(|r| r.residual_swing_deg).collect::<Vec<_>>(),
+                &ok.iter()
+                    .map(|r| r.metrics.residual_swing_deg)
+                    .collect::<Vec<_>>(),
             )[0],
             envelope_exceeded_rate: {
                 let with: Vec<u32> = records
@@ -519,6 +537,80 @@ mod tests {
         assert_eq!(RecordOutcome::Error.to_string(), "error");
         let err = "reach".parse::<RecordOutcome>().unwrap_err();
         assert!(err.to_string().contains("`reach`"), "{err}");
+    }
+
+    /// The columns of `episodes.csv` and `summary.csv` are the records' fields, in
+    /// order: a field added to [`EpisodeRecord`] (or to the runner's `EpisodeMetrics`)
+    /// or to [`Summary`] shows up here, and nowhere else needs a change.
+    #[test]
+    fn the_columns_are_the_records_fields() {
+        let episodes = crate::table::columns::<EpisodeRecord>().unwrap();
+        assert_eq!(
+            episodes.join(","),
+            "scenario,planner,episode,seed,target_x_m,target_y_m,target_z_m,outcome,success,\
+             time_s,steps,path_m,max_swing_deg,rms_swing_deg,residual_swing_deg,\
+             final_error_m,min_clearance_m,plan_ms,act_us_mean,act_us_max,fallbacks,detail,\
+             time_lb_s,time_ratio,reached,placed,settle_error_m,payload_speed_m_s,\
+             place_time_s,place_time_ratio,envelope_exceeded_steps"
+        );
+        let summary = crate::table::columns::<Summary>().unwrap();
+        assert_eq!(
+            summary.join(","),
+            "scenario,planner,episodes,successes,success_rate,success_ci_low,\
+             success_ci_high,time_s_median,time_s_q1,time_s_q3,max_swing_deg_median,\
+             max_swing_deg_q1,max_swing_deg_q3,plan_ms_mean,act_us_mean,time_ratio_median,\
+             reach_rate,reach_ci_low,reach_ci_high,placement_rate,placement_ci_low,\
+             placement_ci_high,place_time_ratio_median,envelope_exceeded_rate,\
+             residual_swing_deg_median"
+        );
+    }
+
+    /// A new metric is one field: a record type with one more field (as `EpisodeRecord`
+    /// would have) writes every column of the old one, then its own, and reads back.
+    #[test]
+    fn a_new_metric_is_one_field() {
+        #[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+        struct WithMetric {
+            /// Written inline, as `EpisodeRecord` writes its `metrics`.
+            record: EpisodeRecord,
+            /// A metric in three decimals.
+            #[serde(with = "crane_core::cells::dp3")]
+            hook_height_m: f64,
+        }
+        let row = WithMetric {
+            record: EpisodeRecord::error(
+                ("loading_free", "rrt-mpc", 3, 77, DVec3::new(1.0, -2.5, 0.4)),
+                "plan failed".into(),
+            ),
+            hook_height_m: 2.345_67,
+        };
+        let mut want = crate::table::columns::<EpisodeRecord>().unwrap();
+        want.push("hook_height_m".into());
+        assert_eq!(crate::table::columns::<WithMetric>().unwrap(), want);
+        let bytes = crate::table::table_bytes(std::slice::from_ref(&row)).unwrap();
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        assert!(text.lines().nth(1).unwrap().ends_with(",2.346"), "{text}");
+        let back: Vec<WithMetric> = crate::table::read_table(&bytes).unwrap();
+        assert_eq!(back[0].hook_height_m, 2.346);
+        assert_eq!(back[0].record.detail, "plan failed");
+    }
+
+    /// A record written to `episodes.csv` reads back with every cell as written.
+    #[test]
+    fn an_episode_row_reads_back_as_written() {
+        let mut r = EpisodeRecord::error(
+            ("loading_free", "rrt-mpc", 3, 77, DVec3::new(1.0, -2.5, 0.4)),
+            "plan failed: \"quoted\", with a comma".into(),
+        );
+        r.metrics.path_m = 12.345_67;
+        r.envelope_exceeded_steps = Some(4);
+        r.set_time_bound(7.5);
+        let bytes = crate::output::episodes_csv(std::slice::from_ref(&r)).unwrap();
+        let back: Vec<EpisodeRecord> = crate::table::read_table(&bytes).unwrap();
+        assert_eq!(crate::output::episodes_csv(&back).unwrap(), bytes);
+        assert_eq!(back[0].metrics.path_m, 12.3457);
+        assert_eq!(back[0].detail, r.detail);
+        assert_eq!(back[0].outcome, RecordOutcome::Error);
     }
 
     #[test]

@@ -24,16 +24,14 @@ use crane_core::overrides::FieldSet;
 use crane_core::{LidarSees, Scenario, TaskKind};
 
 use crate::bench::{
-    EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, commit, csv, pooled_by_model, preflight,
-    run_all, scenarios_meta,
+    EVALUATION_SETS, Runs, Sweep, add_plots, add_tables, pooled_by_model, preflight, run_all,
 };
 use crate::error::BenchError;
+use crate::meta::{BootstrapMeta, LidarBatchMeta, Machine, ScenarioMeta, TableMeta};
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
-use crate::output::{PendingFiles, git_revision, machine, num, versions};
+use crate::output::{PendingFiles, commit, csv, git_revision};
 use crate::plots::{self, Band, Curve};
-use crate::registry::{
-    PlannerEntry, Protocol, Registry, entry_lidar, group_of, models_dir, run_dir_in,
-};
+use crate::registry::{PlannerEntry, Protocol, Registry, models_dir, run_dir_in};
 use crate::stats;
 
 /// The planners of the table, in row order: a PPO model's name stands for all its
@@ -56,39 +54,84 @@ pub const PAPER_TABLE3: [(&str, [f64; 4]); 2] = [
     ("ppo-model2", [1.00, 0.54, 0.98, 0.47]),
 ];
 
-/// Column names of `table3.csv`.
-pub const TABLE3_COLUMNS: [&str; 17] = [
-    "planner",
-    "protocol",
-    "task",
-    "seeds",
-    "episodes",
-    "success_rate",
-    "success_rate_iqm",
-    "success_ci_low",
-    "success_ci_high",
-    "success_rate_min",
-    "success_rate_max",
-    "placement_rate",
-    "placement_ci_low",
-    "placement_ci_high",
-    "time_s_median",
-    "max_swing_deg_median",
-    "paper_success_rate",
-];
+/// One row of `table3.csv`: a planner on a task over its training seeds; the columns
+/// the fields in order, each with its cell's format.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct Table3Row {
+    /// Planner (a PPO model's name for all its seeds).
+    pub planner: String,
+    /// `paper`, `per-task`, or `none` for the classical planners.
+    pub protocol: String,
+    /// The evaluation task.
+    pub task: String,
+    /// Training seeds pooled (1 for the classical planners).
+    pub seeds: usize,
+    /// Episodes per seed.
+    pub episodes: u32,
+    /// Mean over seeds of the success rate (reach).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub success_rate: f64,
+    /// Interquartile mean over seeds.
+    #[serde(with = "crane_core::cells::dp4")]
+    pub success_rate_iqm: f64,
+    /// 95 % stratified bootstrap interval, lower end.
+    #[serde(with = "crane_core::cells::dp4")]
+    pub success_ci_low: f64,
+    /// 95 % stratified bootstrap interval, upper end.
+    #[serde(with = "crane_core::cells::dp4")]
+    pub success_ci_high: f64,
+    /// Lowest seed's success rate.
+    #[serde(with = "crane_core::cells::dp2")]
+    pub success_rate_min: f64,
+    /// Highest seed's success rate.
+    #[serde(with = "crane_core::cells::dp2")]
+    pub success_rate_max: f64,
+    /// Mean over seeds of the placement rate.
+    #[serde(with = "crane_core::cells::dp4")]
+    pub placement_rate: f64,
+    /// Its bootstrap interval, lower end.
+    #[serde(with = "crane_core::cells::dp4")]
+    pub placement_ci_low: f64,
+    /// Its bootstrap interval, upper end.
+    #[serde(with = "crane_core::cells::dp4")]
+    pub placement_ci_high: f64,
+    /// Median time to target over the successful episodes of all seeds (s).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub time_s_median: f64,
+    /// Median of the largest swing over the successful episodes of all seeds (deg).
+    #[serde(with = "crane_core::cells::dp3")]
+    pub max_swing_deg_median: f64,
+    /// The paper's success rate, where it gives one.
+    #[serde(with = "crane_core::cells::dp2")]
+    pub paper_success_rate: f64,
+}
 
-/// Column names of `table3_seeds.csv`.
-pub const TABLE3_SEEDS_COLUMNS: [&str; 9] = [
-    "planner",
-    "protocol",
-    "task",
-    "seed",
-    "episodes",
-    "success_rate",
-    "placement_rate",
-    "time_s_median",
-    "max_swing_deg_median",
-];
+/// One row of `table3_seeds.csv`: one PPO training seed on a task.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct Table3SeedRow {
+    /// The PPO model.
+    pub planner: String,
+    /// Its protocol.
+    pub protocol: String,
+    /// The evaluation task.
+    pub task: String,
+    /// The training seed.
+    pub seed: u64,
+    /// Episodes.
+    pub episodes: u32,
+    /// Success rate (reach).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub success_rate: f64,
+    /// Placement rate.
+    #[serde(with = "crane_core::cells::dp2")]
+    pub placement_rate: f64,
+    /// Median time to target over its successful episodes (s).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub time_s_median: f64,
+    /// Median of the largest swing over its successful episodes (deg).
+    #[serde(with = "crane_core::cells::dp3")]
+    pub max_swing_deg_median: f64,
+}
 
 /// How to run Table 3 and where to write it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -186,65 +229,58 @@ fn range(xs: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// The bytes of `table3.csv`.
 pub fn table3_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(TABLE3_COLUMNS)
-        .map_err(std::io::Error::other)?;
-    for r in rows {
-        let rates = r.success_rates();
-        let (lo, hi) = r.success_interval();
-        let (min, max) = range(rates.iter().copied());
-        let (plo, phi) = r.placement_interval();
-        let paper = paper_value(&r.planner, &r.task).map_or(String::new(), |v| num(v, 2));
-        let episodes = r.seeds.first().map_or(0, |s| s.summary.episodes);
-        w.write_record([
-            r.planner.clone(),
-            r.protocol.clone(),
-            r.task.clone(),
-            r.seeds.len().to_string(),
-            episodes.to_string(),
-            num(stats::mean(&rates), 4),
-            num(stats::iqm(&rates), 4),
-            num(lo, 4),
-            num(hi, 4),
-            num(min, 2),
-            num(max, 2),
-            num(stats::mean(&r.placement_rates()), 4),
-            num(plo, 4),
-            num(phi, 4),
-            num(r.pooled.time_s[0], 2),
-            num(r.pooled.max_swing_deg[0], 3),
-            paper,
-        ])
-        .map_err(std::io::Error::other)?;
-    }
-    w.into_inner()
-        .map_err(|e| std::io::Error::other(e.to_string()))
+    let out: Vec<Table3Row> = rows
+        .iter()
+        .map(|r| {
+            let rates = r.success_rates();
+            let (success_ci_low, success_ci_high) = r.success_interval();
+            let (success_rate_min, success_rate_max) = range(rates.iter().copied());
+            let (placement_ci_low, placement_ci_high) = r.placement_interval();
+            Table3Row {
+                planner: r.planner.clone(),
+                protocol: r.protocol.clone(),
+                task: r.task.clone(),
+                seeds: r.seeds.len(),
+                episodes: r.seeds.first().map_or(0, |s| s.summary.episodes),
+                success_rate: stats::mean(&rates),
+                success_rate_iqm: stats::iqm(&rates),
+                success_ci_low,
+                success_ci_high,
+                success_rate_min,
+                success_rate_max,
+                placement_rate: stats::mean(&r.placement_rates()),
+                placement_ci_low,
+                placement_ci_high,
+                time_s_median: r.pooled.time_s[0],
+                max_swing_deg_median: r.pooled.max_swing_deg[0],
+                paper_success_rate: paper_value(&r.planner, &r.task).unwrap_or(f64::NAN),
+            }
+        })
+        .collect();
+    crate::table::table_bytes(&out).map_err(std::io::Error::other)
 }
 
 /// The bytes of `table3_seeds.csv`: one row per PPO model, task and training seed.
 pub fn table3_seeds_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(TABLE3_SEEDS_COLUMNS)
-        .map_err(std::io::Error::other)?;
-    for r in rows {
-        for s in &r.seeds {
-            let Some(seed) = s.seed else { continue };
-            w.write_record([
-                r.planner.clone(),
-                r.protocol.clone(),
-                r.task.clone(),
-                seed.to_string(),
-                s.summary.episodes.to_string(),
-                num(s.summary.success_rate, 2),
-                num(s.summary.placement_rate[0], 2),
-                num(s.summary.time_s[0], 2),
-                num(s.summary.max_swing_deg[0], 3),
-            ])
-            .map_err(std::io::Error::other)?;
-        }
-    }
-    w.into_inner()
-        .map_err(|e| std::io::Error::other(e.to_string()))
+    let out: Vec<Table3SeedRow> = rows
+        .iter()
+        .flat_map(|r| {
+            r.seeds.iter().filter_map(|s| {
+                Some(Table3SeedRow {
+                    planner: r.planner.clone(),
+                    protocol: r.protocol.clone(),
+                    task: r.task.clone(),
+                    seed: s.seed?,
+                    episodes: s.summary.episodes,
+                    success_rate: s.summary.success_rate,
+                    placement_rate: s.summary.placement_rate[0],
+                    time_s_median: s.summary.time_s[0],
+                    max_swing_deg_median: s.summary.max_swing_deg[0],
+                })
+            })
+        })
+        .collect();
+    crate::table::table_bytes(&out).map_err(std::io::Error::other)
 }
 
 /// The paper's model a row is compared with: its own name, or for `ppo-model2lidar`
@@ -526,10 +562,11 @@ fn band_points(
 /// The return and the success curve of one training run, labelled `name`.
 fn curve_pair(name: &str, c: &crane_ppo::LearningCurve) -> (Curve, Curve) {
     let series = |f: fn(&crane_ppo::CurveRow) -> f64| -> Curve {
-        (
-            name.to_string(),
-            c.rows.iter().map(|r| (r.steps as f64, f(r))).collect(),
-        )
+        Curve {
+            group: name.to_string(),
+            label: name.to_string(),
+            points: c.rows.iter().map(|r| (r.steps as f64, f(r))).collect(),
+        }
     };
     (series(|r| r.mean_return), series(|r| r.success_rate))
 }
@@ -644,7 +681,7 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     let (lidar_entries, entries): (Vec<PlannerEntry>, Vec<PlannerEntry>) = registry
         .select(Some(&names))?
         .into_iter()
-        .partition(|e| entry_lidar(e.name) == Some(LidarSees::Everything));
+        .partition(|e| e.lidar() == Some(LidarSees::Everything));
     let sees_everything = [FieldSet::new("lidar.sees", "everything".into())];
     let mut scenarios = Vec::new();
     let mut lidar_scenarios = Vec::new();
@@ -677,7 +714,7 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     let tasks: Vec<String> = EVALUATION_SETS.iter().map(|s| s.to_string()).collect();
     let rows = table_rows(&records, &summaries, &entries, &tasks);
     // The figures pool each PPO model's seeds under its name.
-    let pooled = pooled_by_model(&records);
+    let pooled = pooled_by_model(&records, &entries);
     // The success plot shows the table's mean over seeds and its bootstrap interval.
     let mut pooled_summaries = Summary::all(&pooled);
     for sum in &mut pooled_summaries {
@@ -702,26 +739,26 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
     let markdown = table3_md(&rows, &tasks);
     files.add(out.join("table3.md"), markdown.clone().into_bytes());
     add_tables(&mut files, out, &records, &summaries)?;
-    let doc = serde_json::json!({
-        "tool": "paper-table3",
-        "git_revision": git_revision(),
-        "versions": versions(),
-        "planners": entries.iter().map(|e| e.name).collect::<Vec<_>>(),
-        "models_dir": models_dir().display().to_string(),
-        "bootstrap": {
-            "resamples": stats::BOOTSTRAP_RESAMPLES,
-            "seed": stats::BOOTSTRAP_SEED,
+    let meta = TableMeta {
+        tool: "paper-table3".into(),
+        git_revision: git_revision(),
+        versions: crate::meta::versions(),
+        planners: entries.iter().map(|e| e.name.to_string()).collect(),
+        models_dir: models_dir().display().to_string(),
+        bootstrap: BootstrapMeta {
+            resamples: stats::BOOTSTRAP_RESAMPLES,
+            seed: stats::BOOTSTRAP_SEED,
         },
-        "scenarios": scenarios_meta(&runs, &entries)?,
-        "lidar_sees_everything": {
-            "planners": lidar_entries.iter().map(|e| e.name).collect::<Vec<_>>(),
-            "scenarios": scenarios_meta(&lidar_runs, &lidar_entries)?,
+        scenarios: ScenarioMeta::of_runs(&runs, &entries),
+        lidar_sees_everything: LidarBatchMeta {
+            planners: lidar_entries.iter().map(|e| e.name.to_string()).collect(),
+            scenarios: ScenarioMeta::of_runs(&lidar_runs, &lidar_entries),
         },
-        "threads": plan.threads.get(),
-        "wall_time_s": if plan.timings { wall_s } else { 0.0 },
-        "machine": machine(),
-    });
-    files.add(out.join("meta.json"), serde_json::to_vec_pretty(&doc)?);
+        threads: plan.threads.get(),
+        wall_time_s: if plan.timings { wall_s } else { 0.0 },
+        machine: Machine::here(),
+    };
+    files.add(out.join("meta.json"), crate::meta::json_bytes(&meta)?);
     add_figures(&mut files, out, &runs, &pooled, &pooled_summaries)?;
     add_band_plots(
         &mut files,
@@ -747,20 +784,11 @@ fn table_rows(
 ) -> Vec<Row> {
     let mut rows = Vec::new();
     for planner in TABLE_PLANNERS {
-        let members: Vec<&PlannerEntry> = entries
-            .iter()
-            .filter(|e| e.name == planner || group_of(e.name) == Some(planner))
-            .collect();
-        if members.is_empty() {
+        let members: Vec<&PlannerEntry> = entries.iter().filter(|e| e.group() == planner).collect();
+        let Some(first) = members.first() else {
             continue;
-        }
-        let protocol = if !planner.starts_with("ppo-") {
-            "none"
-        } else if planner.ends_with("-pertask") {
-            Protocol::PerTask.name()
-        } else {
-            Protocol::Paper.name()
         };
+        let protocol = first.ppo().map_or("none", |(m, _)| m.protocol.name());
         for t in tasks {
             let mut seeds = Vec::new();
             let mut mine: Vec<&EpisodeRecord> = Vec::new();
@@ -775,9 +803,8 @@ fn table_rows(
                     .iter()
                     .filter(|r| r.planner == e.name && &r.scenario == t)
                     .collect();
-                let seed = group_of(e.name).and_then(|g| e.name[g.len() + 2..].parse::<u64>().ok());
                 seeds.push(SeedRun {
-                    seed,
+                    seed: e.ppo().map(|(_, k)| k),
                     summary: summary.clone(),
                     reached: recs.iter().map(|r| r.reached).collect(),
                     placed: recs.iter().map(|r| r.placed).collect(),
@@ -871,7 +898,13 @@ mod tests {
         }];
         let text = String::from_utf8(table3_csv(&rows).unwrap()).unwrap();
         let mut lines = text.lines();
-        assert_eq!(lines.next().unwrap(), TABLE3_COLUMNS.join(","));
+        assert_eq!(
+            lines.next().unwrap(),
+            "planner,protocol,task,seeds,episodes,success_rate,success_rate_iqm,\
+             success_ci_low,success_ci_high,success_rate_min,success_rate_max,placement_rate,\
+             placement_ci_low,placement_ci_high,time_s_median,max_swing_deg_median,\
+             paper_success_rate"
+        );
         let row: Vec<&str> = lines.next().unwrap().split(',').collect();
         // Rates 1, 0.5, 0.75, 0.25, 1: mean 0.7; IQM of 0.5, 0.75, 1 = 0.75.
         assert_eq!(

@@ -296,8 +296,9 @@ pub fn boxes<DB: DrawingBackend>(
 pub fn typical<'a>(records: &[&'a EpisodeRecord]) -> Option<&'a EpisodeRecord> {
     let mut ok: Vec<&&EpisodeRecord> = records.iter().filter(|r| r.success()).collect();
     ok.sort_by(|a, b| {
-        a.time_s
-            .total_cmp(&b.time_s)
+        a.metrics
+            .time_s
+            .total_cmp(&b.metrics.time_s)
             .then(a.episode.cmp(&b.episode))
     });
     ok.get(ok.len() / 2)
@@ -543,8 +544,18 @@ pub fn simplify(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// One learning curve: a label and (steps, value) points.
-pub type Curve = (String, Vec<(f64, f64)>);
+/// One training run's learning curve: (steps, value) points, labelled; the runs of one
+/// `group` (a model's training seeds) share a colour, and the group's first run carries
+/// its legend entry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    /// The group it belongs to.
+    pub group: String,
+    /// Its label in the legend.
+    pub label: String,
+    /// (steps, value).
+    pub points: Vec<(f64, f64)>,
+}
 
 /// A labelled curve over several runs: (x, mean, first quartile, third quartile).
 #[derive(Debug, Clone, PartialEq)]
@@ -628,35 +639,30 @@ pub fn band_curves<DB: DrawingBackend>(
 }
 
 /// Learning curves (the paper's Figure 3): one line per training run, value against
-/// environment steps. Runs that share a label prefix before `" seed"` share a colour.
+/// environment steps, the runs of a group in one colour (see [`Curve`]).
 pub fn learning_curves<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     curves: &[Curve],
     title: &str,
     y_desc: &str,
 ) -> PlotResult {
-    let pts = curves.iter().flat_map(|(_, c)| c.iter().copied());
+    let pts = curves.iter().flat_map(|c| c.points.iter().copied());
     let mut chart = steps_chart(area, title, 24, y_desc, pts)?;
-    let groups = unique(
-        curves
-            .iter()
-            .map(|(l, _)| l.split(" seed").next().unwrap_or(l)),
-    );
-    for (label, pts) in curves {
-        let g = label.split(" seed").next().unwrap_or(label);
-        let gi = groups.iter().position(|x| *x == g).unwrap_or(0);
+    let groups = unique(curves.iter().map(|c| c.group.as_str()));
+    for (k, curve) in curves.iter().enumerate() {
+        let gi = groups.iter().position(|x| *x == curve.group).unwrap_or(0);
         let c = colour(gi);
-        let main = !label.contains(" seed") || label.ends_with(" seed 0");
+        let main = curves[..k].iter().all(|o| o.group != curve.group);
         let style = if main {
             c.stroke_width(2)
         } else {
             c.mix(0.35).stroke_width(1)
         };
         let s = chart
-            .draw_series(LineSeries::new(pts.iter().copied(), style))
+            .draw_series(LineSeries::new(curve.points.iter().copied(), style))
             .map_err(err)?;
         if main {
-            s.label(label.as_str()).legend(move |(x, y)| {
+            s.label(curve.label.as_str()).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2))
             });
         }

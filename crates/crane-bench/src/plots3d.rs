@@ -8,9 +8,9 @@ use crane_core::{DVec3, LinkFrame, Scenario, SceneKind};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::mesh::world_triangles;
 use crate::metrics::EpisodeRecord;
 use crate::plots::{PlotResult, err};
-use crate::trace::shape_mesh;
 
 /// Meshes with more triangles than this (a scanned terrain) are left out of the figure:
 /// they would hide the paths and make the SVG large.
@@ -21,22 +21,10 @@ type Face = ([DVec3; 3], RGBColor);
 
 /// The faces of a parry shape placed at `pose`.
 fn faces(shape: &dyn parry3d::shape::Shape, pose: &parry3d::math::Pose, c: RGBColor) -> Vec<Face> {
-    let Some((v, idx)) = shape_mesh(shape) else {
-        return Vec::new();
-    };
-    if idx.len() > MAX_ITEM_TRIANGLES {
-        return Vec::new();
+    match world_triangles(shape, pose) {
+        Some(t) if t.len() <= MAX_ITEM_TRIANGLES => t.into_iter().map(|t| (t, c)).collect(),
+        _ => Vec::new(),
     }
-    let w: Vec<DVec3> = v
-        .iter()
-        .map(|p| {
-            pose.transform_point(parry3d::math::Vector::new(p[0], p[1], p[2]))
-                .as_dvec3()
-        })
-        .collect();
-    idx.iter()
-        .map(|t| ([w[t[0] as usize], w[t[1] as usize], w[t[2] as usize]], c))
-        .collect()
 }
 
 /// The scene's faces (ground and large terrain meshes left out) and the crane's at the
@@ -82,7 +70,7 @@ fn shown_planners(records: &[EpisodeRecord]) -> Vec<&str> {
         if out.contains(&r.planner.as_str()) {
             continue;
         }
-        match crate::registry::group_of(&r.planner) {
+        match crate::registry::ppo_entry(&r.planner).map(|(m, _)| m.entry) {
             Some(g) if groups.contains(&g) => {}
             Some(g) => {
                 groups.push(g);

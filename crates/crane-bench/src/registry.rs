@@ -142,6 +142,25 @@ pub struct PlannerPair {
 /// A constructor: builds the planner for a scenario, or says why it cannot.
 pub type Constructor = fn(&Scenario) -> Result<PlannerPair, BuildError>;
 
+/// What a registry entry is, and so how it is built.
+#[derive(Clone, Copy)]
+pub enum EntryKind {
+    /// A classical planner (or any other built by a function of the scenario).
+    Classical {
+        /// The constructor.
+        build: Constructor,
+        /// Whether it can run here; `Err` says why not.
+        available: fn() -> Result<(), Unavailable>,
+    },
+    /// One training seed of a PPO model of [`PPO_MODELS`].
+    Ppo {
+        /// The model.
+        model: &'static PpoModel,
+        /// The policy's training seed.
+        seed: u64,
+    },
+}
+
 /// One registered planner.
 #[derive(Clone, Copy)]
 pub struct PlannerEntry {
@@ -149,10 +168,62 @@ pub struct PlannerEntry {
     pub name: &'static str,
     /// One-line description for `--list`.
     pub description: &'static str,
-    /// The constructor.
-    pub build: Constructor,
-    /// Whether it can run here (e.g. its model file exists); `Err` says why not.
-    pub available: fn() -> Result<(), Unavailable>,
+    /// What it is.
+    pub kind: EntryKind,
+}
+
+impl PlannerEntry {
+    /// A classical entry that can always run.
+    pub fn classical(
+        name: &'static str,
+        description: &'static str,
+        build: Constructor,
+    ) -> PlannerEntry {
+        PlannerEntry {
+            name,
+            description,
+            kind: EntryKind::Classical {
+                build,
+                available: always,
+            },
+        }
+    }
+
+    /// Builds the planner for scenario `s`, or says why it cannot.
+    pub fn build(&self, s: &Scenario) -> Result<PlannerPair, BuildError> {
+        match self.kind {
+            EntryKind::Classical { build, .. } => build(s),
+            EntryKind::Ppo { model, seed } => ppo(model, seed, s),
+        }
+    }
+
+    /// Whether it can run here (e.g. its model files exist); `Err` says why not.
+    pub fn available(&self) -> Result<(), Unavailable> {
+        match self.kind {
+            EntryKind::Classical { available, .. } => available(),
+            EntryKind::Ppo { model, seed } => ppo_available(model, seed),
+        }
+    }
+
+    /// The PPO model and training seed, for a PPO entry.
+    pub fn ppo(&self) -> Option<(&'static PpoModel, u64)> {
+        match self.kind {
+            EntryKind::Ppo { model, seed } => Some((model, seed)),
+            EntryKind::Classical { .. } => None,
+        }
+    }
+
+    /// The name of the group it belongs to: its model's entry name for a PPO entry
+    /// (`ppo-model1` for `ppo-model1-s3`), its own name otherwise.
+    pub fn group(&self) -> &'static str {
+        self.ppo().map_or(self.name, |(m, _)| m.entry)
+    }
+
+    /// The lidar setting its policy needs, for PPO entries; none for the others, which
+    /// run on any.
+    pub fn lidar(&self) -> Option<LidarSees> {
+        self.ppo().map(|(m, _)| m.lidar)
+    }
 }
 
 impl std::fmt::Debug for PlannerEntry {
@@ -266,35 +337,140 @@ impl Protocol {
 }
 
 /// The training seeds of every PPO model, fixed before training; the harness entries
-/// `ppo-<model>-s<k>` run seed `k`, and a model's name stands for all of them.
+/// `ppo-<model>-s<k>` run seed `k`, and a model's entry name stands for all of them.
 pub const TRAIN_SEEDS: [u64; 5] = [0, 1, 2, 3, 4];
 
-/// The observation layout that `model`'s recipes train (`extended` reads the extended
-/// layout, models #1 and #2 the paper's).
-pub fn model_layout(model: &str) -> &'static str {
-    if model == "extended" {
-        "extended"
-    } else {
-        "paper"
+/// A trained PPO model: what the registry, Table 3, the plots and the replay know of
+/// it, so that nothing is read back out of an entry's name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PpoModel {
+    /// The harness's name for the model, standing for all its seeds (`ppo-model1`).
+    pub entry: &'static str,
+    /// The model's name in recipes and model folders (`model1`): the recipe of the
+    /// policy that runs a task is `recipes/<name>_<training task>.toml`.
+    pub name: &'static str,
+    /// Which policy runs which task.
+    pub protocol: Protocol,
+    /// The observation layout its recipes train.
+    pub layout: crane_ppo::ObsLayout,
+    /// What the hook lidar of its training scenes sees; it runs only where the lidar
+    /// sees the same.
+    pub lidar: LidarSees,
+    /// Its training seeds.
+    pub seeds: &'static [u64],
+    /// One-line description for `--list`.
+    pub description: &'static str,
+}
+
+impl PpoModel {
+    /// The recipe (and model folder) whose policy runs `task` scenarios: `model1_loading`.
+    pub fn recipe(&self, task: TaskKind) -> String {
+        format!("{}_{}", self.name, self.protocol.trained_on(task).name())
+    }
+
+    /// The harness entry name of training seed `seed` (`ppo-model1-s3`).
+    pub fn entry_name(&'static self, seed: u64) -> &'static str {
+        ppo_entries()
+            .iter()
+            .find(|e| e.ppo() == Some((self, seed)))
+            .map_or("", |e| e.name)
     }
 }
 
-/// What the hook lidar of `model`'s training scenes sees (`model2lidar`: everything, as
-/// the paper's ray test; the others: obstacles, as the shipped scenarios).
-pub fn model_lidar(model: &str) -> LidarSees {
-    if model == "model2lidar" {
-        LidarSees::Everything
-    } else {
-        LidarSees::Obstacles
-    }
+/// Every PPO model the harness runs, in display order.
+pub static PPO_MODELS: [PpoModel; 6] = [
+    PpoModel {
+        entry: "ppo-model1",
+        name: "model1",
+        protocol: Protocol::Paper,
+        layout: crane_ppo::ObsLayout::Paper,
+        lidar: LidarSees::Obstacles,
+        seeds: &TRAIN_SEEDS,
+        description: "PPO #1 (paper states), trained on the loading scenes with the desk and scanners (the paper's protocol)",
+    },
+    PpoModel {
+        entry: "ppo-model2",
+        name: "model2",
+        protocol: Protocol::Paper,
+        layout: crane_ppo::ObsLayout::Paper,
+        lidar: LidarSees::Obstacles,
+        seeds: &TRAIN_SEEDS,
+        description: "PPO #2 (paper states), trained on the obstacle-free loading scene (the paper's protocol)",
+    },
+    PpoModel {
+        entry: "ppo-model2lidar",
+        name: "model2lidar",
+        protocol: Protocol::Paper,
+        layout: crane_ppo::ObsLayout::Paper,
+        lidar: LidarSees::Everything,
+        seeds: &TRAIN_SEEDS,
+        description: "PPO #2 trained with the paper's lidar (rays hit everything, truck and crane included); runs where `lidar.sees = everything`",
+    },
+    PpoModel {
+        entry: "ppo-extended",
+        name: "extended",
+        protocol: Protocol::Paper,
+        layout: crane_ppo::ObsLayout::Extended,
+        lidar: LidarSees::Obstacles,
+        seeds: &TRAIN_SEEDS,
+        description: "PPO, extended states (swing components, lidar ranges), trained on the loading scenes (the paper's protocol)",
+    },
+    PpoModel {
+        entry: "ppo-model1-pertask",
+        name: "model1",
+        protocol: Protocol::PerTask,
+        layout: crane_ppo::ObsLayout::Paper,
+        lidar: LidarSees::Obstacles,
+        seeds: &TRAIN_SEEDS,
+        description: "PPO #1 (paper states), one policy per task, each trained on its task's scenes with obstacles",
+    },
+    PpoModel {
+        entry: "ppo-model2-pertask",
+        name: "model2",
+        protocol: Protocol::PerTask,
+        layout: crane_ppo::ObsLayout::Paper,
+        lidar: LidarSees::Obstacles,
+        seeds: &TRAIN_SEEDS,
+        description: "PPO #2 (paper states), one policy per task, each trained on its task's obstacle-free scene",
+    },
+];
+
+/// The model called `entry` (`ppo-model1`).
+pub fn ppo_model(entry: &str) -> Option<&'static PpoModel> {
+    PPO_MODELS.iter().find(|m| m.entry == entry)
 }
 
-/// The lidar setting a registry entry's policy needs, for PPO entries
-/// (`ppo-<model>[-pertask]-s<k>`); none for the others, which run on any.
-pub fn entry_lidar(name: &str) -> Option<LidarSees> {
-    let group = group_of(name)?;
-    let model = group.strip_prefix("ppo-")?;
-    Some(model_lidar(model.strip_suffix("-pertask").unwrap_or(model)))
+/// One entry per model of [`PPO_MODELS`] and training seed, in order (their names made
+/// once).
+pub fn ppo_entries() -> &'static [PlannerEntry] {
+    static ENTRIES: std::sync::LazyLock<Vec<PlannerEntry>> = std::sync::LazyLock::new(|| {
+        PPO_MODELS
+            .iter()
+            .flat_map(|m| {
+                m.seeds.iter().map(move |&seed| PlannerEntry {
+                    name: String::leak(format!("{}-s{seed}", m.entry)),
+                    description: m.description,
+                    kind: EntryKind::Ppo { model: m, seed },
+                })
+            })
+            .collect()
+    });
+    &ENTRIES
+}
+
+/// The built-in PPO entry called `name` (`ppo-model1-s3`), if it is one: its model and
+/// seed.
+pub fn ppo_entry(name: &str) -> Option<(&'static PpoModel, u64)> {
+    ppo_entries()
+        .iter()
+        .find(|e| e.name == name)
+        .and_then(PlannerEntry::ppo)
+}
+
+/// The group of planner `name` in tables and figures: a built-in PPO entry's model
+/// (`ppo-model1` for `ppo-model1-s3`), any other planner itself.
+pub fn group_name(name: &str) -> &str {
+    ppo_entry(name).map_or(name, |(m, _)| m.entry)
 }
 
 /// The run directory of `model`'s policy for `task` scenarios under `protocol`, trained
@@ -317,10 +493,10 @@ pub fn policy_file(model: &str, protocol: Protocol, task: TaskKind, seed: u64) -
     run_dir_in(&models_dir(), model, protocol, task, seed).join("model.ppo")
 }
 
-fn ppo_available(model: &str, protocol: Protocol, seed: u64) -> Result<(), Unavailable> {
+fn ppo_available(model: &PpoModel, seed: u64) -> Result<(), Unavailable> {
     let mut files: Vec<PathBuf> = TaskKind::ALL
         .iter()
-        .map(|&t| policy_file(model, protocol, t, seed))
+        .map(|&t| policy_file(model.name, model.protocol, t, seed))
         .filter(|p| !p.is_file())
         .collect();
     files.dedup();
@@ -331,19 +507,13 @@ fn ppo_available(model: &str, protocol: Protocol, seed: u64) -> Result<(), Unava
     }
 }
 
-/// The PPO controller of `model` trained with `seed` for scenario `s` under `protocol`,
-/// refusing a file that does not load, a policy of another task than the protocol runs
-/// on `s`, another layout than the model's, or one that reads another number of values.
-fn ppo(
-    model: &str,
-    protocol: Protocol,
-    seed: u64,
-    s: &Scenario,
-) -> Result<PlannerPair, BuildError> {
+/// The PPO controller of `model` trained with `seed` for scenario `s`, refusing a file
+/// that does not load, a policy of another task than the protocol runs on `s`, another
+/// layout or lidar than the model's, or one that reads another number of values.
+fn ppo(model: &PpoModel, seed: u64, s: &Scenario) -> Result<PlannerPair, BuildError> {
     ppo_at(
-        policy_file(model, protocol, s.task, seed),
+        policy_file(model.name, model.protocol, s.task, seed),
         model,
-        protocol,
         seed,
         s,
     )
@@ -352,11 +522,11 @@ fn ppo(
 /// [`ppo`] with the policy file at `path`.
 fn ppo_at(
     path: PathBuf,
-    model: &str,
-    protocol: Protocol,
+    model: &PpoModel,
     seed: u64,
     s: &Scenario,
 ) -> Result<PlannerPair, BuildError> {
+    let protocol = model.protocol;
     let c = crane_ppo::PpoController::load(&path)?;
     let env = c.policy().provenance().env.as_ref();
     let trained_on = env.map(|e| e.scene_names().join(", ")).unwrap_or_default();
@@ -383,21 +553,21 @@ fn ppo_at(
             sees: s.lidar.sees.name().to_string(),
         });
     }
-    let layout = c.layout().name();
-    if layout != model_layout(model) {
+    let layout = c.layout();
+    if layout != model.layout {
         return Err(BuildError::WrongLayout {
             path,
-            layout: layout.to_string(),
-            model: model.to_string(),
-            expected: model_layout(model).to_string(),
+            layout: layout.name().to_string(),
+            model: model.entry.to_string(),
+            expected: model.layout.name().to_string(),
         });
     }
-    let want = c.layout().len(s);
+    let want = layout.len(s);
     if want != c.policy().layout().len {
         return Err(BuildError::WrongInputs {
             path,
             reads: c.policy().layout().len,
-            layout: layout.to_string(),
+            layout: layout.name().to_string(),
             scenario: s.name.clone(),
             gives: want,
         });
@@ -409,7 +579,7 @@ fn ppo_at(
             path_planner: None,
             controller: ControllerConfig::Ppo {
                 model: path.clone(),
-                layout: layout.to_string(),
+                layout: layout.name().to_string(),
                 protocol,
                 train_seed: seed,
                 trained_on,
@@ -469,38 +639,6 @@ fn pair(
     })
 }
 
-/// The harness entry of one PPO model and training seed: `ppo-<model><suffix>-s<seed>`.
-macro_rules! ppo_seed {
-    ($model:literal, $suffix:literal, $protocol:expr, $seed:literal, $desc:literal) => {
-        PlannerEntry {
-            name: concat!("ppo-", $model, $suffix, "-s", $seed),
-            description: $desc,
-            build: |s| ppo($model, $protocol, $seed, s),
-            available: || ppo_available($model, $protocol, $seed),
-        }
-    };
-}
-
-/// The entries of one PPO model for every seed of [`TRAIN_SEEDS`].
-macro_rules! ppo_seeds {
-    ($model:literal, $suffix:literal, $protocol:expr, $desc:literal) => {
-        [
-            ppo_seed!($model, $suffix, $protocol, 0, $desc),
-            ppo_seed!($model, $suffix, $protocol, 1, $desc),
-            ppo_seed!($model, $suffix, $protocol, 2, $desc),
-            ppo_seed!($model, $suffix, $protocol, 3, $desc),
-            ppo_seed!($model, $suffix, $protocol, 4, $desc),
-        ]
-    };
-}
-
-/// The group of a per-seed entry name (`ppo-model1-s3` -> `ppo-model1`), if it is one.
-pub fn group_of(name: &str) -> Option<&str> {
-    let (group, seed) = name.rsplit_once("-s")?;
-    (name.starts_with("ppo-") && !seed.is_empty() && seed.bytes().all(|b| b.is_ascii_digit()))
-        .then_some(group)
-}
-
 /// The planners.
 #[derive(Debug, Clone, Default)]
 pub struct Registry {
@@ -511,12 +649,7 @@ pub struct Registry {
 impl Registry {
     /// The built-in planners of this workspace.
     pub fn builtin() -> Registry {
-        let e = |name, description, build: Constructor| PlannerEntry {
-            name,
-            description,
-            build,
-            available: always,
-        };
+        let e = PlannerEntry::classical;
         Registry {
             entries: [
                 e(
@@ -556,41 +689,30 @@ impl Registry {
                 ),
             ]
             .into_iter()
-            .chain(ppo_seeds!("model1", "", Protocol::Paper,
-                "PPO #1 (paper states), trained on the loading scenes with the desk and scanners (the paper's protocol)"))
-            .chain(ppo_seeds!("model2", "", Protocol::Paper,
-                "PPO #2 (paper states), trained on the obstacle-free loading scene (the paper's protocol)"))
-            .chain(ppo_seeds!("model2lidar", "", Protocol::Paper,
-                "PPO #2 trained with the paper's lidar (rays hit everything, truck and crane included); runs where `lidar.sees = everything`"))
-            .chain(ppo_seeds!("extended", "", Protocol::Paper,
-                "PPO, extended states (swing components, lidar ranges), trained on the loading scenes (the paper's protocol)"))
-            .chain(ppo_seeds!("model1", "-pertask", Protocol::PerTask,
-                "PPO #1 (paper states), one policy per task, each trained on its task's scenes with obstacles"))
-            .chain(ppo_seeds!("model2", "-pertask", Protocol::PerTask,
-                "PPO #2 (paper states), one policy per task, each trained on its task's obstacle-free scene"))
+            .chain(ppo_entries().iter().copied())
             .collect(),
         }
     }
 
-    /// The group names: `ppo-model1` for its seeds `ppo-model1-s0`, ..., in order; a
-    /// group name on the command line stands for every seed of its model.
+    /// The PPO models of its entries, in order: a model's entry name on the command
+    /// line (`ppo-model1`) stands for every seed of it.
     pub fn groups(&self) -> Vec<&'static str> {
         let mut out: Vec<&'static str> = Vec::new();
         for e in &self.entries {
-            if let Some(g) = group_of(e.name)
-                && !out.contains(&g)
+            if let Some((m, _)) = e.ppo()
+                && !out.contains(&m.entry)
             {
-                out.push(g);
+                out.push(m.entry);
             }
         }
         out
     }
 
-    /// The entries of group `group` (see [`Self::groups`]).
+    /// The entries of the PPO model whose entry name is `group` (see [`Self::groups`]).
     pub fn group(&self, group: &str) -> Vec<&PlannerEntry> {
         self.entries
             .iter()
-            .filter(|e| group_of(e.name) == Some(group))
+            .filter(|e| e.ppo().is_some_and(|(m, _)| m.entry == group))
             .collect()
     }
 
@@ -605,7 +727,7 @@ impl Registry {
             name: name.to_string(),
             registered: self.entries.iter().map(|e| e.name.to_string()).collect(),
         })?;
-        (e.available)().map_err(|why| BenchError::Unavailable {
+        e.available().map_err(|why| BenchError::Unavailable {
             name: name.to_string(),
             why,
         })?;
@@ -629,7 +751,7 @@ impl Registry {
                     // The seeds whose model files exist; none is an error.
                     let trained: Vec<PlannerEntry> = group
                         .iter()
-                        .filter(|e| (e.available)().is_ok())
+                        .filter(|e| e.available().is_ok())
                         .map(|e| **e)
                         .collect();
                     if trained.is_empty() {
@@ -658,7 +780,8 @@ impl Registry {
         let mut chosen = self.select(names)?;
         if names.is_none() {
             chosen.retain(|e| {
-                entry_lidar(e.name).is_none_or(|l| scenarios.iter().all(|s| s.lidar.sees == l))
+                e.lidar()
+                    .is_none_or(|l| scenarios.iter().all(|s| s.lidar.sees == l))
             });
             if chosen.is_empty() {
                 return Err(BenchError::NoPlanner);
@@ -671,7 +794,7 @@ impl Registry {
     pub fn available(&self) -> Vec<&PlannerEntry> {
         self.entries
             .iter()
-            .filter(|e| (e.available)().is_ok())
+            .filter(|e| e.available().is_ok())
             .collect()
     }
 }
@@ -694,13 +817,6 @@ mod tests {
             run_dir_in(root, "model2", Protocol::PerTask, TaskKind::Unloading, 0),
             root.join("model2_unloading/seed0")
         );
-        assert_eq!(group_of("ppo-model1-s3"), Some("ppo-model1"));
-        assert_eq!(
-            group_of("ppo-model1-pertask-s0"),
-            Some("ppo-model1-pertask")
-        );
-        assert_eq!(group_of("rrt-mpc"), None);
-        assert_eq!(group_of("ppo-model1-sx"), None);
         let reg = Registry::builtin();
         let groups = reg.groups();
         assert_eq!(
@@ -714,20 +830,32 @@ mod tests {
                 "ppo-model2-pertask"
             ]
         );
-        assert_eq!(
-            entry_lidar("ppo-model2lidar-s3"),
-            Some(LidarSees::Everything)
-        );
-        assert_eq!(
-            entry_lidar("ppo-model2-pertask-s0"),
-            Some(LidarSees::Obstacles)
-        );
-        assert_eq!(entry_lidar("rrt-mpc"), None);
+        let lidar = |name: &str| reg.get(name).and_then(PlannerEntry::lidar);
+        assert_eq!(lidar("ppo-model2lidar-s3"), Some(LidarSees::Everything));
+        assert_eq!(lidar("ppo-model2-pertask-s0"), Some(LidarSees::Obstacles));
+        assert_eq!(lidar("rrt-mpc"), None);
         for g in groups {
-            let names: Vec<&str> = reg.group(g).iter().map(|e| e.name).collect();
+            let model = ppo_model(g).unwrap();
+            let entries = reg.group(g);
+            let names: Vec<&str> = entries.iter().map(|e| e.name).collect();
             let want: Vec<String> = TRAIN_SEEDS.iter().map(|k| format!("{g}-s{k}")).collect();
             assert_eq!(names, want);
+            for (e, k) in entries.iter().zip(TRAIN_SEEDS) {
+                assert_eq!(e.ppo(), Some((model, k)));
+                assert_eq!(e.group(), g);
+                assert_eq!(model.entry_name(k), e.name);
+                assert_eq!(ppo_entry(e.name), Some((model, k)));
+            }
         }
+        assert_eq!(group_name("ppo-model1-pertask-s4"), "ppo-model1-pertask");
+        assert_eq!(group_name("rrt-mpc"), "rrt-mpc");
+        assert_eq!(ppo_entry("ppo-model1-s9"), None);
+        let m1 = ppo_model("ppo-model1-pertask").unwrap();
+        assert_eq!(m1.recipe(TaskKind::Unloading), "model1_unloading");
+        assert_eq!(
+            ppo_model("ppo-model1").unwrap().recipe(TaskKind::Unloading),
+            "model1_loading"
+        );
     }
 
     /// `loading_fence` with a non-default value in each planner table.
@@ -754,7 +882,7 @@ mod tests {
         assert_eq!(mpc.reference.max_speed_m_s, 0.6);
         let reg = Registry::builtin();
         let back = |name: &str| -> PlannerConfig {
-            let pair = (reg.get(name).unwrap().build)(&s).unwrap();
+            let pair = reg.get(name).unwrap().build(&s).unwrap();
             let json = serde_json::to_string(&pair.config).unwrap();
             let read: PlannerConfig = serde_json::from_str(&json).unwrap();
             assert_eq!(read, pair.config, "{name}: {json}");
@@ -810,7 +938,7 @@ mod tests {
         let committed = policy_file("model1", Protocol::Paper, TaskKind::Loading, 0);
         let mut ckpt = crane_ppo::Checkpoint::load(&committed).unwrap();
         let path = std::env::temp_dir().join(format!("crane-task-{}.ppo", std::process::id()));
-        let mut run = |task: Option<&str>, model: &str, protocol: Protocol, s: &Scenario| {
+        let mut run = |task: Option<&str>, model: &str, s: &Scenario| {
             let env = ckpt
                 .meta
                 .env
@@ -822,30 +950,28 @@ mod tests {
                     .expect("a task name")
             });
             ckpt.save(&path).unwrap();
-            ppo_at(path.clone(), model, protocol, 0, s)
+            ppo_at(path.clone(), ppo_model(model).unwrap(), 0, s)
                 .map(|_| ())
                 .map_err(|e| e.to_string())
         };
-        let paper = Protocol::Paper;
-        let per_task = Protocol::PerTask;
-        assert_eq!(run(Some("loading"), "model1", paper, &loading), Ok(()));
-        assert_eq!(run(Some("loading"), "model1", paper, &unloading), Ok(()));
-        let err = run(Some("loading"), "model1", per_task, &unloading).unwrap_err();
+        assert_eq!(run(Some("loading"), "ppo-model1", &loading), Ok(()));
+        assert_eq!(run(Some("loading"), "ppo-model1", &unloading), Ok(()));
+        let err = run(Some("loading"), "ppo-model1-pertask", &unloading).unwrap_err();
         assert!(
             err.contains("trained on loading scenes") && err.contains("per-task"),
             "{err}"
         );
-        let err = run(Some("unloading"), "model1", paper, &unloading).unwrap_err();
+        let err = run(Some("unloading"), "ppo-model1", &unloading).unwrap_err();
         assert!(err.contains("trained on unloading scenes"), "{err}");
-        assert!(run(Some("mixed"), "model1", paper, &unloading).is_err());
+        assert!(run(Some("mixed"), "ppo-model1", &unloading).is_err());
         // Checkpoints from before the task was recorded are accepted.
-        assert_eq!(run(None, "model1", paper, &unloading), Ok(()));
-        let err = run(Some("loading"), "extended", paper, &loading).unwrap_err();
+        assert_eq!(run(None, "ppo-model1", &unloading), Ok(()));
+        let err = run(Some("loading"), "ppo-extended", &loading).unwrap_err();
         assert!(err.contains("`paper` observation layout"), "{err}");
         // A truncated file.
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
-        let err = ppo_at(path.clone(), "model1", paper, 0, &loading)
+        let err = ppo_at(path.clone(), ppo_model("ppo-model1").unwrap(), 0, &loading)
             .map(|_| ())
             .unwrap_err()
             .to_string();

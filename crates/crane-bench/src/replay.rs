@@ -13,11 +13,10 @@
 //! the current time, switches between the planners traced on the same target, and marks
 //! where a collision touched. `window.replay` is its test hook (see `replay.js`).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::BenchError;
-use crate::trace::{TRACE_COLUMNS, base64_le, rope_columns, slug};
+use crate::trace::{IndexRow, Phase, REACHED_EVENT, TRACE_COLUMNS, base64_le, rope_columns, slug};
 
 /// three.js's core module, from the npm package `three` (see assets/three/README.md).
 const THREE_CORE: &str = include_str!("../assets/three/three.core.min.js");
@@ -110,14 +109,9 @@ fn number(path: &Path, cell: &str, what: &str) -> Result<f64, BenchError> {
 }
 
 /// One traced episode as the page gets it.
-fn episode_json(
-    dir: &Path,
-    row: &BTreeMap<&str, &str>,
-) -> Result<(String, serde_json::Value), BenchError> {
-    let index = dir.join("index.csv");
-    let get = |k: &str| row.get(k).copied().unwrap_or("");
-    let scenario = get("scenario").to_string();
-    let file = dir.join(get("trace_file"));
+fn episode_json(dir: &Path, row: &IndexRow) -> Result<(String, serde_json::Value), BenchError> {
+    let scenario = row.scenario.clone();
+    let file = dir.join(&row.trace_file);
     let (header, rows) = read_csv(&file)?;
     let links = (1..)
         .take_while(|k| header.iter().any(|h| *h == rope_columns(*k)[0]))
@@ -137,7 +131,8 @@ fn episode_json(
         for (name, &k) in names.iter().zip(&cols) {
             let cell = r.get(k).map_or("", String::as_str);
             let v = if *name == "settling" {
-                f64::from(u8::from(cell == "placement"))
+                let phase: Phase = cell.parse().map_err(|e: String| bad(&file, e))?;
+                f64::from(u8::from(phase == Phase::Placement))
             } else {
                 number(&file, cell, name)?
             };
@@ -150,8 +145,8 @@ fn episode_json(
     let ev = column(&file, &header, "event")?;
     let reached_at = rows
         .iter()
-        .position(|r| r.get(ev).is_some_and(|e| e == "reached"));
-    let plan = match get("plan_file") {
+        .position(|r| r.get(ev).is_some_and(|e| e == REACHED_EVENT));
+    let plan = match row.plan_file.as_str() {
         "" => serde_json::Value::Null,
         p => {
             let pf = dir.join(p);
@@ -172,12 +167,7 @@ fn episode_json(
             serde_json::json!(pts)
         }
     };
-    let num = |k: &str| number(&index, get(k), k);
-    let contact = [
-        num("contact_x_m")?,
-        num("contact_y_m")?,
-        num("contact_z_m")?,
-    ];
+    let contact = row.contact.to_array();
     let last = &rows[rows.len() - 1];
     let cw = column(&file, &header, "collision_with")?;
     let cb = column(&file, &header, "collision_by")?;
@@ -190,25 +180,25 @@ fn episode_json(
     } else {
         serde_json::Value::Null
     };
-    let episode: u32 = get("episode").parse().map_err(|_| {
-        bad(
-            &index,
-            format!("episode `{}` is not a number", get("episode")),
-        )
-    })?;
+    let (model, train_seed) = match crate::registry::ppo_entry(&row.planner) {
+        Some((m, seed)) => (m.entry, Some(seed)),
+        None => (row.planner.as_str(), None),
+    };
     Ok((
         scenario.clone(),
         serde_json::json!({
             "scenario": scenario,
-            "planner": get("planner"),
-            "episode": episode,
-            "seed": get("seed"),
-            "target": [num("target_x_m")?, num("target_y_m")?, num("target_z_m")?],
-            "outcome": get("outcome"),
-            "success": get("success") == "1",
-            "reached": get("reached") == "1",
-            "placed": get("placed") == "1",
-            "detail": get("detail"),
+            "planner": row.planner,
+            "model": model,
+            "train_seed": train_seed,
+            "episode": row.episode,
+            "seed": row.seed.to_string(),
+            "target": row.target.to_array(),
+            "outcome": row.outcome.label(),
+            "success": row.success,
+            "reached": row.reached,
+            "placed": row.placed,
+            "detail": row.detail,
             "collision": collision,
             "reached_index": reached_at,
             "rows": rows.len(),
@@ -216,7 +206,7 @@ fn episode_json(
             "rope_links": links,
             "data": base64_le(&values, f32::to_le_bytes),
             "plan": plan,
-            "trace_file": get("trace_file"),
+            "trace_file": row.trace_file,
         }),
     ))
 }
@@ -242,33 +232,25 @@ pub fn write_replay(
             "no traces here: run bench-planners with --traces (all, failures or N) into this directory first",
         ));
     }
-    let (header, rows) = read_csv(&index)?;
-    for c in ["scenario", "planner", "episode", "trace_file"] {
-        column(&index, &header, c)?;
-    }
+    let bytes = std::fs::read(&index).map_err(|e| bad(&index, e.to_string()))?;
+    let rows: Vec<IndexRow> =
+        crate::table::read_table(&bytes).map_err(|e| bad(&index, e.to_string()))?;
     let mut episodes = Vec::new();
     let mut scenes = serde_json::Map::new();
     let mut planners = std::collections::BTreeSet::new();
-    for r in &rows {
-        let row: BTreeMap<&str, &str> = header
-            .iter()
-            .map(String::as_str)
-            .zip(r.iter().map(String::as_str))
-            .collect();
-        let keep = |list: &Option<Vec<String>>, key: &str| {
-            list.as_ref()
-                .is_none_or(|l| l.iter().any(|x| x == row.get(key).copied().unwrap_or("")))
+    for row in &rows {
+        let keep = |list: &Option<Vec<String>>, value: &str| {
+            list.as_ref().is_none_or(|l| l.iter().any(|x| x == value))
         };
-        let ep_ok = sel.episodes.as_ref().is_none_or(|l| {
-            row.get("episode")
-                .and_then(|e| e.parse::<u32>().ok())
-                .is_some_and(|e| l.contains(&e))
-        });
-        if !(ep_ok && keep(&sel.planners, "planner") && keep(&sel.scenarios, "scenario")) {
+        let ep_ok = sel
+            .episodes
+            .as_ref()
+            .is_none_or(|l| l.contains(&row.episode));
+        if !(ep_ok && keep(&sel.planners, &row.planner) && keep(&sel.scenarios, &row.scenario)) {
             continue;
         }
-        let (scenario, ep) = episode_json(&dir, &row)?;
-        planners.insert(row.get("planner").copied().unwrap_or("").to_string());
+        let (scenario, ep) = episode_json(&dir, row)?;
+        planners.insert(row.planner.clone());
         if !scenes.contains_key(&scenario) {
             let p = dir.join(slug(&scenario)).join("scene.json");
             let text = std::fs::read_to_string(&p).map_err(|e| bad(&p, e.to_string()))?;
@@ -345,6 +327,7 @@ fn page(data: &str) -> String {
 const BODY: &str = r#"<header id="bar">
   <label>Target <select id="target"></select></label>
   <label>Planner <select id="planner"></select></label>
+  <label id="seed-label">Seed <select id="seed"></select></label>
   <button id="play" type="button">Play</button>
   <label>Speed <select id="speed">
     <option value="0.25">0.25x</option><option value="0.5">0.5x</option>

@@ -63,7 +63,7 @@ fn run_one(
     pair: &mut PlannerPair,
     task: Task,
     (timings, rows): (bool, bool),
-) -> (EpisodeSummary, f64, Option<String>, Option<EpisodeTrace>) {
+) -> (EpisodeSummary, Option<String>, Option<EpisodeTrace>) {
     let opts = RunOptions {
         rows,
         ..EPISODE_OPTIONS
@@ -76,13 +76,13 @@ fn run_one(
             match plan {
                 Ok(p) => (Some(p), ms),
                 Err(why) => {
-                    let summary = EpisodeSummary::before_start(
+                    let mut summary = EpisodeSummary::before_start(
                         Outcome::PlanFailed,
                         (task.scenario.payload.start - task.target).length(),
                     );
+                    summary.metrics.plan_ms = if timings { ms } else { 0.0 };
                     let detail = format!("plan failed: {why}");
-                    let ms = if timings { ms } else { 0.0 };
-                    return (summary, ms, Some(detail), None);
+                    return (summary, Some(detail), None);
                 }
             }
         }
@@ -90,11 +90,12 @@ fn run_one(
     };
     let mut s = run_task(env, pair.controller.as_mut(), task, plan.as_ref(), opts);
     if !timings {
-        s.act_us_mean = 0.0;
-        s.act_us_max = 0.0;
+        s.metrics.act_us_mean = 0.0;
+        s.metrics.act_us_max = 0.0;
     }
+    s.metrics.plan_ms = if timings { plan_ms } else { 0.0 };
     let full = rows.then(|| EpisodeTrace::take(&mut s, plan.as_ref()));
-    (s, if timings { plan_ms } else { 0.0 }, None, full)
+    (s, None, full)
 }
 
 /// Per-thread state: an env and the planners built for this scenario.
@@ -110,7 +111,7 @@ impl Worker<'_> {
         let task = episode_task(self.scenario, cfg.seed, e);
         let bound = crane_core::transport_time_lower_bound(&task).time_s;
         let mut rec = self.episode(p, e, cfg, task);
-        rec.time_lb_s = bound;
+        rec.set_time_bound(bound);
         rec
     }
 
@@ -124,7 +125,7 @@ impl Worker<'_> {
             task.target,
         );
         if self.pairs[p].is_none() {
-            self.pairs[p] = Some((entry.build)(self.scenario));
+            self.pairs[p] = Some(entry.build(self.scenario));
         }
         let pair = match self.pairs[p].as_mut() {
             Some(Ok(pair)) => pair,
@@ -141,8 +142,8 @@ impl Worker<'_> {
         let modes = (cfg.timings, cfg.traces.may_keep(e));
         let result = catch_unwind(AssertUnwindSafe(|| run_one(env, pair, task, modes)));
         match result {
-            Ok((summary, plan_ms, why, full)) => {
-                let mut r = EpisodeRecord::from_summary(ids, summary, plan_ms, cfg.criterion);
+            Ok((summary, why, full)) => {
+                let mut r = EpisodeRecord::from_summary(ids, summary, cfg.criterion);
                 if let Some(why) = why {
                     r.detail = why;
                 }
@@ -178,11 +179,11 @@ pub fn controller_episode(
     let ids = (scenario.name.as_str(), name, e, task.seed, task.target);
     let mut s = run_task(env, ctrl, task, None, EPISODE_OPTIONS);
     if !cfg.timings {
-        s.act_us_mean = 0.0;
-        s.act_us_max = 0.0;
+        s.metrics.act_us_mean = 0.0;
+        s.metrics.act_us_max = 0.0;
     }
-    let mut rec = EpisodeRecord::from_summary(ids, s, 0.0, cfg.criterion);
-    rec.time_lb_s = bound;
+    let mut rec = EpisodeRecord::from_summary(ids, s, cfg.criterion);
+    rec.set_time_bound(bound);
     rec
 }
 

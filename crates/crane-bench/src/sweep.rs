@@ -20,14 +20,48 @@ use std::sync::Arc;
 
 use crane_core::{FieldSet, Scenario, overrides::show_value};
 
-use crate::bench::csv;
 use crate::error::BenchError;
 use crate::metrics::{Criterion, EpisodeRecord, Summary};
-use crate::output::{PendingFiles, num};
+use crate::output::{PendingFiles, csv};
 use crate::plots;
 
 /// The most cells a sweep may have.
 pub const MAX_CELLS: usize = 10_000;
+
+/// A sweep specification that does not parse, or a grid that is refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SweepError {
+    /// Not `FIELD=...`.
+    #[error("`{0}`: expected FIELD=V1,V2,... or FIELD=START:STOP:STEP")]
+    Syntax(String),
+    /// A value list with an empty item.
+    #[error("`{0}`: an empty value")]
+    EmptyValue(String),
+    /// A value list without values.
+    #[error("`{0}`: no values")]
+    NoValues(String),
+    /// Too many values for one axis.
+    #[error("`{0}`: more than {MAX_CELLS} values")]
+    TooManyValues(String),
+    /// A range that is not three numbers, or not increasing by a positive step.
+    #[error(
+        "`{0}`: a range is START:STOP:STEP, three numbers with START <= STOP and a positive STEP"
+    )]
+    Range(String),
+    /// The field path or a value is refused as a setting.
+    #[error("{0}")]
+    Field(String),
+    /// A field swept by two axes.
+    #[error("field `{0}` is swept twice")]
+    SweptTwice(String),
+    /// More cells than [`MAX_CELLS`].
+    #[error("the sweep has {0} cells, more than {MAX_CELLS}")]
+    TooManyCells(usize),
+}
+
+fn setting(spec: &str) -> Result<FieldSet, SweepError> {
+    FieldSet::parse(spec).map_err(|e| SweepError::Field(e.to_string()))
+}
 
 /// One swept field and its values.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,29 +75,29 @@ pub struct Axis {
 impl Axis {
     /// Parses `FIELD=V1,V2,...` (commas inside `[...]` belong to the value) or
     /// `FIELD=START:STOP:STEP`.
-    pub fn parse(spec: &str) -> Result<Axis, String> {
-        let (path, list) = spec.split_once('=').ok_or_else(|| {
-            format!("`{spec}`: expected FIELD=V1,V2,... or FIELD=START:STOP:STEP")
-        })?;
+    pub fn parse(spec: &str) -> Result<Axis, SweepError> {
+        let (path, list) = spec
+            .split_once('=')
+            .ok_or_else(|| SweepError::Syntax(spec.to_string()))?;
         let path = path.trim().to_string();
         // The path is checked the way a single setting's is.
-        FieldSet::parse(&format!("{path}=0"))?;
+        setting(&format!("{path}=0"))?;
         let mut values = Vec::new();
         for item in split_top(list) {
             let item = item.trim();
             if item.is_empty() {
-                return Err(format!("`{spec}`: an empty value"));
+                return Err(SweepError::EmptyValue(spec.to_string()));
             }
             match parse_range(item)? {
                 Some(r) => values.extend(r),
-                None => values.push(FieldSet::parse(&format!("{path}={item}"))?.value),
+                None => values.push(setting(&format!("{path}={item}"))?.value),
             }
             if values.len() > MAX_CELLS {
-                return Err(format!("`{spec}`: more than {MAX_CELLS} values"));
+                return Err(SweepError::TooManyValues(spec.to_string()));
             }
         }
         if values.is_empty() {
-            return Err(format!("`{spec}`: no values"));
+            return Err(SweepError::NoValues(spec.to_string()));
         }
         Ok(Axis { path, values })
     }
@@ -93,7 +127,7 @@ fn decimals(s: &str) -> usize {
 
 /// `START:STOP:STEP` (STOP included when the steps land on it): integers when all
 /// three are, else floats rounded to the inputs' decimals. `None`: not a range.
-fn parse_range(item: &str) -> Result<Option<Vec<toml::Value>>, String> {
+fn parse_range(item: &str) -> Result<Option<Vec<toml::Value>>, SweepError> {
     let parts: Vec<&str> = item.split(':').map(str::trim).collect();
     if parts.len() != 3 {
         return Ok(None);
@@ -102,16 +136,14 @@ fn parse_range(item: &str) -> Result<Option<Vec<toml::Value>>, String> {
         .iter()
         .map(|p| p.parse::<f64>())
         .collect::<Result<_, _>>()
-        .map_err(|_| format!("`{item}`: a range is START:STOP:STEP, three numbers"))?;
+        .map_err(|_| SweepError::Range(item.to_string()))?;
     let (a, b, step) = (nums[0], nums[1], nums[2]);
     if !(step > 0.0) || !step.is_finite() || !a.is_finite() || !b.is_finite() || b < a {
-        return Err(format!(
-            "`{item}`: a range needs START <= STOP and a positive STEP"
-        ));
+        return Err(SweepError::Range(item.to_string()));
     }
     let n = ((b - a) / step + 1e-9).floor() as usize + 1;
     if n > MAX_CELLS {
-        return Err(format!("`{item}`: more than {MAX_CELLS} values"));
+        return Err(SweepError::TooManyValues(item.to_string()));
     }
     let ints = parts.iter().all(|p| p.parse::<i64>().is_ok());
     let d = parts.iter().map(|p| decimals(p)).max().unwrap_or(0);
@@ -139,10 +171,10 @@ pub struct Grid {
 impl Grid {
     /// The grid of `axes`, refused when a field is swept twice or it has more than
     /// [`MAX_CELLS`] cells.
-    pub fn new(axes: Vec<Axis>) -> Result<Grid, String> {
+    pub fn new(axes: Vec<Axis>) -> Result<Grid, SweepError> {
         for (i, a) in axes.iter().enumerate() {
             if axes[..i].iter().any(|b| b.path == a.path) {
-                return Err(format!("field `{}` is swept twice", a.path));
+                return Err(SweepError::SweptTwice(a.path.clone()));
             }
         }
         let mut cells = 1usize;
@@ -150,9 +182,7 @@ impl Grid {
             cells = cells.saturating_mul(a.values.len());
         }
         if cells > MAX_CELLS {
-            return Err(format!(
-                "the sweep has {cells} cells, more than {MAX_CELLS}"
-            ));
+            return Err(SweepError::TooManyCells(cells));
         }
         Ok(Grid { axes })
     }
@@ -232,8 +262,10 @@ pub fn cells(bases: &[&str], sets: &[FieldSet], grid: &Grid) -> Result<Vec<Cell>
     Ok(out)
 }
 
-/// Column names of `sweep.csv` after the swept fields' columns.
-pub const SWEEP_COLUMNS: [&str; 14] = [
+/// The columns of `summary.csv` that `sweep.csv` repeats per cell and planner, after
+/// the swept fields' columns; written as `summary.csv` writes them (one format per
+/// column), then `success_criterion`.
+pub const SWEEP_COLUMNS: [&str; 13] = [
     "planner",
     "episodes",
     "placement_rate",
@@ -247,50 +279,42 @@ pub const SWEEP_COLUMNS: [&str; 14] = [
     "time_s_median",
     "max_swing_deg_median",
     "residual_swing_deg_median",
-    "success_criterion",
 ];
 
 /// The bytes of `sweep.csv`: per cell (in grid order) and planner (PPO seeds pooled
 /// under their model's name), `scenario`, one column per swept field, then
-/// [`SWEEP_COLUMNS`]. `records` hold the cells' episodes under the cells' names.
+/// [`SWEEP_COLUMNS`] and `success_criterion`. `records` hold the cells' episodes under
+/// the cells' names.
 pub fn sweep_csv(
     grid: &Grid,
     cells: &[Cell],
     pooled: &[EpisodeRecord],
     criterion: Criterion,
 ) -> std::io::Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::new());
     let header: Vec<String> = std::iter::once("scenario".to_string())
         .chain(grid.axes.iter().map(|a| a.path.clone()))
         .chain(SWEEP_COLUMNS.iter().map(|c| c.to_string()))
+        .chain(["success_criterion".to_string()])
         .collect();
-    w.write_record(&header).map_err(std::io::Error::other)?;
     let summaries = Summary::all(pooled);
+    let mut rows = Vec::new();
     for c in cells {
         for s in summaries.iter().filter(|s| s.scenario == c.scenario.name) {
             let mut row = vec![c.base.clone()];
             row.extend(c.sets.iter().map(|f| show_value(&f.value)));
-            row.extend([
-                s.planner.clone(),
-                s.episodes.to_string(),
-                num(s.placement_rate[0], 4),
-                num(s.placement_rate[1], 4),
-                num(s.placement_rate[2], 4),
-                num(s.reach_rate[0], 4),
-                num(s.reach_rate[1], 4),
-                num(s.reach_rate[2], 4),
-                num(s.time_ratio_median, 3),
-                num(s.place_time_ratio_median, 3),
-                num(s.time_s[0], 2),
-                num(s.max_swing_deg[0], 3),
-                num(s.residual_swing_deg_median, 3),
-                criterion.name().to_string(),
-            ]);
-            w.write_record(&row).map_err(std::io::Error::other)?;
+            let summary = crate::table::cells(s).map_err(std::io::Error::other)?;
+            for col in SWEEP_COLUMNS {
+                let (_, cell) = summary
+                    .iter()
+                    .find(|(name, _)| name == col)
+                    .expect("every sweep column is a summary column");
+                row.push(cell.clone());
+            }
+            row.push(criterion.name().to_string());
+            rows.push(Ok(row));
         }
     }
-    w.into_inner()
-        .map_err(|e| std::io::Error::other(e.to_string()))
+    crate::table::write_rows(&header, rows.into_iter()).map_err(std::io::Error::other)
 }
 
 /// Queues the sweep's figures: per swept field, `sweep_<field>_success`, `_time` and
@@ -515,8 +539,9 @@ mod tests {
         let big = |path: &str, n: usize| Axis::parse(&format!("{path}=1:{n}:1")).unwrap();
         assert!(Grid::new(vec![big("a.b", 100), big("c.d", 100)]).is_ok());
         let err = Grid::new(vec![big("a.b", 100), big("c.d", 101)]).unwrap_err();
-        assert!(err.contains("10100 cells"), "{err}");
+        assert_eq!(err, SweepError::TooManyCells(10100));
+        assert!(err.to_string().contains("10100 cells"), "{err}");
         let same = Grid::new(vec![big("a.b", 2), big("a.b", 3)]);
-        assert!(same.unwrap_err().contains("twice"));
+        assert_eq!(same.unwrap_err(), SweepError::SweptTwice("a.b".into()));
     }
 }

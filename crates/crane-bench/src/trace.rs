@@ -26,9 +26,9 @@ use crane_core::crane::LinkGeometry;
 use crane_core::{DQuat, DVec3, LinkFrame, Scenario, SceneKind};
 use crane_sim::TraceRow;
 
-use crate::bench::csv;
-use crate::metrics::EpisodeRecord;
-use crate::output::{PendingFiles, csv_bytes, num};
+use crate::mesh::{Mesh, shape_mesh};
+use crate::metrics::{EpisodeRecord, RecordOutcome};
+use crate::output::{PendingFiles, csv, csv_bytes, num};
 
 /// Which episodes' traces a run writes (`--traces`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -131,6 +131,39 @@ impl EpisodeTrace {
     }
 }
 
+/// The part of an episode a trace row is in: the `phase` column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// From the reset to the first reach (or the end).
+    Lift,
+    /// The placement window after the first reach.
+    Placement,
+}
+
+impl Phase {
+    /// The name in the `phase` column.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Lift => "lift",
+            Phase::Placement => "placement",
+        }
+    }
+}
+
+impl FromStr for Phase {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Phase, String> {
+        [Phase::Lift, Phase::Placement]
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("`{s}` is not a phase (lift, placement)"))
+    }
+}
+
+/// The `event` of the row at the first reach (the state the placement window starts
+/// from).
+pub const REACHED_EVENT: &str = "reached";
+
 /// Column names of a trace file, in order.
 pub const TRACE_COLUMNS: [&str; 27] = [
     "time_s",
@@ -165,27 +198,43 @@ pub const TRACE_COLUMNS: [&str; 27] = [
 /// Column names of a plan file.
 pub const PLAN_COLUMNS: [&str; 4] = ["waypoint", "tip_x_m", "tip_y_m", "tip_z_m"];
 
-/// Column names of `traces/index.csv`.
-pub const INDEX_COLUMNS: [&str; 18] = [
-    "scenario",
-    "planner",
-    "episode",
-    "seed",
-    "target_x_m",
-    "target_y_m",
-    "target_z_m",
-    "outcome",
-    "success",
-    "reached",
-    "placed",
-    "detail",
-    "contact_x_m",
-    "contact_y_m",
-    "contact_z_m",
-    "rows",
-    "trace_file",
-    "plan_file",
-];
+/// One row of `traces/index.csv`: a traced episode, its columns the fields in order.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct IndexRow {
+    /// Scenario name.
+    pub scenario: String,
+    /// Planner name.
+    pub planner: String,
+    /// Episode number.
+    pub episode: u32,
+    /// The target's seed.
+    pub seed: u64,
+    /// Target of the payload centre (m).
+    #[serde(with = "crate::table::target")]
+    pub target: DVec3,
+    /// How the episode ended.
+    pub outcome: RecordOutcome,
+    /// A success under the run's criterion.
+    #[serde(with = "crane_core::cells::flag")]
+    pub success: bool,
+    /// The payload reached the target.
+    #[serde(with = "crane_core::cells::flag")]
+    pub reached: bool,
+    /// The payload was placed.
+    #[serde(with = "crane_core::cells::flag")]
+    pub placed: bool,
+    /// What was hit, or the error.
+    pub detail: String,
+    /// Where a collision touched (m; NaN, empty cells, when none did).
+    #[serde(with = "crate::table::contact")]
+    pub contact: DVec3,
+    /// Rows of the trace file.
+    pub rows: u64,
+    /// The trace file, relative to `traces/`.
+    pub trace_file: String,
+    /// The plan file, relative to `traces/` (empty for planners that do not plan).
+    pub plan_file: String,
+}
 
 /// A name as a path component: ASCII letters, digits, `-`, `_` and `.` kept, anything
 /// else `_` (cell and scene names hold `[`, `=`, `#`, ...).
@@ -228,7 +277,7 @@ fn events(rec: &EpisodeRecord, rows: &[TraceRow]) -> Vec<&'static str> {
     let mut ev = vec![""; rows.len()];
     if let Some(i) = rows.iter().position(|r| r.settling) {
         // The row before the window's first is the state at the first reach.
-        ev[i.saturating_sub(1)] = "reached";
+        ev[i.saturating_sub(1)] = REACHED_EVENT;
     }
     if let Some(last) = ev.last_mut() {
         if rec.reached && rows.iter().any(|r| r.settling) {
@@ -265,7 +314,13 @@ pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u
             let mut row = vec![
                 num(r.time_s, 3),
                 r.step.to_string(),
-                if r.settling { "placement" } else { "lift" }.to_string(),
+                if r.settling {
+                    Phase::Placement
+                } else {
+                    Phase::Lift
+                }
+                .name()
+                .to_string(),
                 num(r.joints.slew_rad, 6),
                 num(r.joints.luff_rad, 6),
                 num(r.joints.boom_m, 5),
@@ -352,29 +407,28 @@ pub fn add_traces(
             }
             None => String::new(),
         };
-        let mut row = vec![
-            rec.scenario.clone(),
-            rec.planner.clone(),
-            rec.episode.to_string(),
-            rec.seed.to_string(),
-        ];
-        row.extend(xyz(rec.target, 4));
-        row.extend([
-            rec.outcome.label().to_string(),
-            u8::from(rec.success()).to_string(),
-            u8::from(rec.reached).to_string(),
-            u8::from(rec.placed).to_string(),
-            rec.detail.clone(),
-        ]);
-        row.extend(xyz(t.contact.unwrap_or(DVec3::NAN), 4));
-        row.extend([t.rows.len().to_string(), rel(&tp), plan_file]);
-        index.push(row);
+        index.push(IndexRow {
+            scenario: rec.scenario.clone(),
+            planner: rec.planner.clone(),
+            episode: rec.episode,
+            seed: rec.seed,
+            target: rec.target,
+            outcome: rec.outcome,
+            success: rec.success(),
+            reached: rec.reached,
+            placed: rec.placed,
+            detail: rec.detail.clone(),
+            contact: t.contact.unwrap_or(DVec3::NAN),
+            rows: t.rows.len() as u64,
+            trace_file: rel(&tp),
+            plan_file,
+        });
     }
     files.add(
         dir.join("index.csv"),
         csv(
             "traces/index.csv",
-            csv_bytes(&INDEX_COLUMNS, index.into_iter()),
+            crate::table::table_bytes(&index).map_err(std::io::Error::other),
         )?,
     );
     for s in scenarios {
@@ -387,6 +441,48 @@ pub fn add_traces(
 /// Where an episode stands in a run: scenario, planner, episode.
 pub type RunOrder = (usize, usize, u32);
 
+/// Shards' traces that do not merge.
+#[derive(Debug, thiserror::Error)]
+pub enum MergeTracesError {
+    /// A file could not be read.
+    #[error("{}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A shard's index does not read as one.
+    #[error("{}: {source}", path.display())]
+    Index {
+        /// The index.
+        path: PathBuf,
+        /// Why.
+        source: crate::table::TableError,
+    },
+    /// An index row names an episode that is not of this run.
+    #[error("{}: {scenario} / {planner} is not of this run", path.display())]
+    Foreign {
+        /// The index.
+        path: PathBuf,
+        /// The row's scenario.
+        scenario: String,
+        /// The row's planner.
+        planner: String,
+    },
+    /// An index row names a file outside `traces/`.
+    #[error("{}: `{file}` is not a path inside traces/", path.display())]
+    Outside {
+        /// The index.
+        path: PathBuf,
+        /// The file it names.
+        file: String,
+    },
+    /// Two shards traced the same episode.
+    #[error("an episode is traced by two shards")]
+    Twice,
+}
+
 /// The traces of a sharded run's shards (each wrote its own episodes' under
 /// `<shard>/traces/`) as the whole run writes them under `out/traces/`: every trace,
 /// plan and scene file as it is, and one index in the whole run's order, which `order`
@@ -395,90 +491,63 @@ pub fn merge_traces(
     dirs: &[PathBuf],
     out: &Path,
     order: &dyn Fn(&str, &str, u32) -> Option<RunOrder>,
-) -> Result<Vec<(PathBuf, Vec<u8>)>, String> {
-    let mut header: Option<::csv::StringRecord> = None;
-    let mut rows = Vec::new();
+) -> Result<Vec<(PathBuf, Vec<u8>)>, MergeTracesError> {
+    let mut rows: Vec<(RunOrder, IndexRow)> = Vec::new();
     let mut files: std::collections::BTreeMap<PathBuf, Vec<u8>> = Default::default();
+    let read =
+        |p: PathBuf| std::fs::read(&p).map_err(|source| MergeTracesError::Read { path: p, source });
     let safe = |rel: &str| {
-        let p = Path::new(rel);
-        p.components()
+        Path::new(rel)
+            .components()
             .all(|c| matches!(c, std::path::Component::Normal(_)))
     };
     for d in dirs {
         let dir = d.join("traces");
         let index = dir.join("index.csv");
-        let mut r =
-            ::csv::Reader::from_path(&index).map_err(|e| format!("{}: {e}", index.display()))?;
-        let h = r
-            .headers()
-            .map_err(|e| format!("{}: {e}", index.display()))?
-            .clone();
-        if header.as_ref().is_some_and(|x| *x != h) {
-            return Err(format!(
-                "{}: another index layout than the first shard's",
-                index.display()
-            ));
-        }
-        let at = |name: &str| {
-            h.iter()
-                .position(|c| c == name)
-                .ok_or_else(|| format!("{}: no column `{name}`", index.display()))
-        };
-        let (sc, pl, ep, tf, pf) = (
-            at("scenario")?,
-            at("planner")?,
-            at("episode")?,
-            at("trace_file")?,
-            at("plan_file")?,
-        );
-        for rec in r.records() {
-            let rec = rec.map_err(|e| format!("{}: {e}", index.display()))?;
-            let episode: u32 = rec[ep]
-                .parse()
-                .map_err(|_| format!("{}: episode `{}`", index.display(), &rec[ep]))?;
-            let key = order(&rec[sc], &rec[pl], episode).ok_or_else(|| {
-                format!(
-                    "{}: {} / {} is not of this run",
-                    index.display(),
-                    &rec[sc],
-                    &rec[pl]
-                )
+        let shard: Vec<IndexRow> =
+            crate::table::read_table(&read(index.clone())?).map_err(|source| {
+                MergeTracesError::Index {
+                    path: index.clone(),
+                    source,
+                }
             })?;
-            let scene = Path::new(&slug(&rec[sc])).join("scene.json");
-            for rel in [&rec[tf], &rec[pf]] {
+        for row in shard {
+            let key = order(&row.scenario, &row.planner, row.episode).ok_or_else(|| {
+                MergeTracesError::Foreign {
+                    path: index.clone(),
+                    scenario: row.scenario.clone(),
+                    planner: row.planner.clone(),
+                }
+            })?;
+            for rel in [&row.trace_file, &row.plan_file] {
                 if rel.is_empty() {
                     continue;
                 }
                 if !safe(rel) {
-                    return Err(format!(
-                        "{}: `{rel}` is not a path inside traces/",
-                        index.display()
-                    ));
+                    return Err(MergeTracesError::Outside {
+                        path: index.clone(),
+                        file: rel.clone(),
+                    });
                 }
-                let p = dir.join(rel);
-                let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
-                files.insert(PathBuf::from(rel), bytes);
+                files.insert(PathBuf::from(rel), read(dir.join(rel))?);
             }
+            let scene = Path::new(&slug(&row.scenario)).join("scene.json");
             if let std::collections::btree_map::Entry::Vacant(slot) = files.entry(scene) {
-                let p = dir.join(slot.key());
-                let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+                let bytes = read(dir.join(slot.key()))?;
                 slot.insert(bytes);
             }
-            rows.push((key, rec));
+            rows.push((key, row));
         }
-        header.get_or_insert(h);
     }
     rows.sort_by_key(|(k, _)| *k);
     if rows.windows(2).any(|w| w[0].0 == w[1].0) {
-        return Err("an episode is traced by two shards".into());
+        return Err(MergeTracesError::Twice);
     }
-    let mut w = ::csv::Writer::from_writer(Vec::new());
-    w.write_record(header.iter().flatten())
-        .map_err(|e| e.to_string())?;
-    for (_, r) in &rows {
-        w.write_record(r).map_err(|e| e.to_string())?;
-    }
-    let index = w.into_inner().map_err(|e| e.to_string())?;
+    let rows: Vec<IndexRow> = rows.into_iter().map(|(_, r)| r).collect();
+    let index = crate::table::table_bytes(&rows).map_err(|source| MergeTracesError::Index {
+        path: out.join("traces").join("index.csv"),
+        source,
+    })?;
     let dir = out.join("traces");
     let mut all: Vec<(PathBuf, Vec<u8>)> = vec![(dir.join("index.csv"), index)];
     all.extend(files.into_iter().map(|(rel, b)| (dir.join(rel), b)));
@@ -512,48 +581,6 @@ pub fn prune(out: &Path, written: &[PathBuf]) -> std::io::Result<()> {
     }
     let keep = written.iter().cloned().collect();
     walk(&dir, &keep).map(|_| ())
-}
-
-/// A triangle mesh: vertices (m) and triangles (indices into them).
-pub type Mesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
-
-/// The triangles of a parry shape in its own frame: boxes, cylinders, balls, capsules,
-/// cones, convex polyhedra, triangle meshes and height fields, and compounds of them;
-/// `None` for the rest (the half-space ground, which is drawn as a plane).
-pub fn shape_mesh(shape: &dyn parry3d::shape::Shape) -> Option<Mesh> {
-    use parry3d::shape::TypedShape;
-    let conv = |(v, i): (Vec<parry3d::math::Vector>, Vec<[u32; 3]>)| {
-        (v.into_iter().map(|p| [p.x, p.y, p.z]).collect(), i)
-    };
-    Some(match shape.as_typed_shape() {
-        TypedShape::Cuboid(c) => conv(c.to_trimesh()),
-        TypedShape::Cylinder(c) => conv(c.to_trimesh(24)),
-        TypedShape::Ball(b) => conv(b.to_trimesh(16, 8)),
-        TypedShape::Capsule(c) => conv(c.to_trimesh(16, 8)),
-        TypedShape::Cone(c) => conv(c.to_trimesh(24)),
-        TypedShape::ConvexPolyhedron(c) => conv(c.to_trimesh()),
-        TypedShape::TriMesh(m) => (
-            m.vertices().iter().map(|p| [p.x, p.y, p.z]).collect(),
-            m.indices().to_vec(),
-        ),
-        TypedShape::HeightField(h) => conv(h.to_trimesh()),
-        TypedShape::Compound(c) => {
-            let (mut v, mut idx) = (Vec::new(), Vec::new());
-            for (pose, part) in c.shapes() {
-                let Some((pv, pi)) = shape_mesh(part.as_ref()) else {
-                    continue;
-                };
-                let base = v.len() as u32;
-                v.extend(pv.into_iter().map(|p| {
-                    let w = pose.transform_point(parry3d::math::Vector::new(p[0], p[1], p[2]));
-                    [w.x, w.y, w.z]
-                }));
-                idx.extend(pi.into_iter().map(|t| t.map(|k| k + base)));
-            }
-            (v, idx)
-        }
-        _ => return None,
-    })
 }
 
 fn kind_name(k: SceneKind) -> &'static str {

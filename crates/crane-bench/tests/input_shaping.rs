@@ -29,18 +29,18 @@ fn the_zvd_shaper_swings_less_than_the_same_tracker_unshaped() {
         assert_eq!(t.episode, z.episode);
         assert!(t.reached && z.reached, "{t:?} {z:?}");
         assert!(
-            z.max_swing_deg < 0.75 * t.max_swing_deg,
+            z.metrics.max_swing_deg < 0.75 * t.metrics.max_swing_deg,
             "episode {}: peak {} shaped against {}",
             t.episode,
-            z.max_swing_deg,
-            t.max_swing_deg
+            z.metrics.max_swing_deg,
+            t.metrics.max_swing_deg
         );
         assert!(
-            z.residual_swing_deg < t.residual_swing_deg,
+            z.metrics.residual_swing_deg < t.metrics.residual_swing_deg,
             "episode {}: residual {} shaped against {}",
             t.episode,
-            z.residual_swing_deg,
-            t.residual_swing_deg
+            z.metrics.residual_swing_deg,
+            t.metrics.residual_swing_deg
         );
     }
     assert!(zvd.iter().filter(|r| r.placed).count() > track.iter().filter(|r| r.placed).count());

@@ -43,7 +43,7 @@ fn pull(s: &Scenario) -> Result<PlannerPair, BuildError> {
         .iter()
         .find(|e| e.name == "direct-mpc")
         .unwrap();
-    let inner = (e.build)(s)?;
+    let inner = e.build(s)?;
     Ok(PlannerPair {
         planner: None,
         budget: Budget::default(),
@@ -71,12 +71,11 @@ fn a_payload_held_at_the_target_is_placed_and_one_pulled_away_is_not() {
         .iter()
         .find(|e| e.name == "direct-mpc")
         .unwrap();
-    let puller = PlannerEntry {
-        name: "reach-then-pull",
-        description: "reaches with the direct MPC, then pulls the tip away",
-        build: pull,
-        available: || Ok(()),
-    };
+    let puller = PlannerEntry::classical(
+        "reach-then-pull",
+        "reaches with the direct MPC, then pulls the tip away",
+        pull,
+    );
     for criterion in [Criterion::Place, Criterion::Reach] {
         let cfg = RunConfig {
             episodes: 3,
@@ -97,9 +96,12 @@ fn a_payload_held_at_the_target_is_placed_and_one_pulled_away_is_not() {
             if r.planner == "direct-mpc" {
                 assert!(r.placed, "{what}");
                 assert!(r.settle_error_m <= s.success.placement_tol_m);
-                assert!(r.residual_swing_deg <= s.success.max_residual_swing_deg);
+                assert!(r.metrics.residual_swing_deg <= s.success.max_residual_swing_deg);
                 assert!(r.payload_speed_m_s <= s.success.max_payload_speed_m_s);
-                assert!(r.place_time_s >= r.time_s && r.detail.is_empty(), "{what}");
+                assert!(
+                    r.place_time_s >= r.metrics.time_s && r.detail.is_empty(),
+                    "{what}"
+                );
             } else {
                 assert!(!r.placed, "{what}");
                 assert!(r.settle_error_m > s.success.placement_tol_m, "{what}");

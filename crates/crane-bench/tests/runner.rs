@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use crane_bench::registry::{ControllerConfig, PlannerConfig, PlannerPair};
 use crane_bench::{
-    BenchError, BenchPlan, BuildError, PlannerEntry, RecordOutcome, RunConfig, Unavailable,
-    run_benchmark, run_scenario,
+    BenchError, BenchPlan, BuildError, EntryKind, PlannerEntry, RecordOutcome, RunConfig,
+    Unavailable, run_benchmark, run_scenario,
 };
 use crane_core::{Action, Budget, Controller, CtrlError, DVec3, Observation, Plan, Scenario, Task};
 
@@ -87,14 +87,18 @@ fn entries() -> Vec<PlannerEntry> {
         PlannerEntry {
             name: "lift",
             description: "test",
-            build: lift,
-            available: ok,
+            kind: EntryKind::Classical {
+                build: lift,
+                available: ok,
+            },
         },
         PlannerEntry {
             name: "flaky",
             description: "test",
-            build: flaky,
-            available: ok,
+            kind: EntryKind::Classical {
+                build: flaky,
+                available: ok,
+            },
         },
     ]
 }
@@ -132,9 +136,21 @@ fn results_do_not_depend_on_the_thread_count() {
 fn every_planner_sees_the_same_targets() {
     let s = scenario();
     let recs = run_scenario(&s, &entries(), &cfg(2), &|_| {});
+    assert_eq!(recs.len(), 12, "6 episodes of each of 2 planners");
     let (a, b) = recs.split_at(6);
-    for (x, y) in a.iter().zip(b) {
+    assert!(a.iter().all(|r| r.planner == "lift"), "{a:?}");
+    assert!(b.iter().all(|r| r.planner == "flaky"), "{b:?}");
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert_eq!(x.episode, k as u32);
         assert_eq!((x.episode, x.seed, x.target), (y.episode, y.seed, y.target));
+    }
+    // Different episodes are different targets.
+    for (i, x) in a.iter().enumerate() {
+        assert!(
+            a[..i]
+                .iter()
+                .all(|y| y.target != x.target && y.seed != x.seed)
+        );
     }
 }
 
@@ -158,7 +174,7 @@ fn a_panic_is_recorded_as_that_episodes_error_and_the_run_goes_on() {
     }
     for r in flaky.iter().filter(|r| r.outcome != RecordOutcome::Error) {
         assert_eq!(r.outcome, RecordOutcome::Timeout);
-        assert_eq!(r.steps, 30);
+        assert_eq!(r.metrics.steps, 30);
     }
     assert!(
         recs.iter()
@@ -215,8 +231,10 @@ fn a_choice_of_planners_is_checked_against_the_registry() {
     registry.entries.push(PlannerEntry {
         name: "absent",
         description: "test",
-        build: lift,
-        available: missing,
+        kind: EntryKind::Classical {
+            build: lift,
+            available: missing,
+        },
     });
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     let chosen = registry.select(Some(&names(&["flaky", "lift"]))).unwrap();

@@ -84,18 +84,9 @@
 //! and 22.1 vs 22.2 s (-0.7 %). On the fence scenes the direct path hits the fence,
 //! as it should (test `direct_path_knows_only_the_truck`).
 //!
-//! `cargo bench -p crane-mpc --bench decision`, one decision (the whole `act`) in
-//! closed loop, default 8 knots:
-//!
-//! ```text
-//! mpc_decision_ms horizon=10 median=0.1630 p95=0.3251
-//! mpc_decision_ms horizon=20 median=0.1326 p95=0.3144
-//! mpc_decision_ms horizon=30 median=0.1382 p95=0.2326
-//! mpc_decision_ms horizon=40 median=0.1395 p95=0.2182
-//! ```
-//!
-//! (5 to 8 solver iterations on average; the machine's load was 3 on 2 cores, which
-//! shows in the 95th percentiles.)
+//! `cargo bench -p crane-mpc --bench decision` times one decision (the whole `act`) in
+//! closed loop per horizon, default 8 knots (5 to 8 solver iterations on average);
+//! docs/benchmarks.md gives the current figures.
 //! Deciding every step instead (knots = N) took 0.68 ms at N = 20 with a cone per step;
 //! clarabel's equilibration and iterative refinement, on by default, doubled that.
 //! Horizon and knots were chosen on 30 targets per scenario (time and peak swing

@@ -39,21 +39,21 @@ fn campaign(name: &str) {
             RunOptions::default(),
         );
         let t = run_task(&mut env, &mut trk, task, None, RunOptions::default());
-        fallbacks += m.fallbacks;
-        worst_swing = worst_swing.max(m.max_swing_deg);
+        fallbacks += m.metrics.fallbacks;
+        worst_swing = worst_swing.max(m.metrics.max_swing_deg);
         assert!(
-            m.max_swing_deg < thr,
+            m.metrics.max_swing_deg < thr,
             "seed {seed}: swing {:.2} deg over theta_thr {thr}",
-            m.max_swing_deg
+            m.metrics.max_swing_deg
         );
         match &m.outcome {
             Outcome::Reached => {
                 reached += 1;
-                worst_residual = worst_residual.max(m.residual_swing_deg);
+                worst_residual = worst_residual.max(m.metrics.residual_swing_deg);
                 assert!(
-                    m.residual_swing_deg < 1.0,
+                    m.metrics.residual_swing_deg < 1.0,
                     "seed {seed}: residual swing {:.2} deg at arrival",
-                    m.residual_swing_deg
+                    m.metrics.residual_swing_deg
                 );
             }
             Outcome::Collision { with, .. } => collisions.push((seed, with.clone())),
@@ -61,10 +61,10 @@ fn campaign(name: &str) {
         }
         if m.outcome.is_success() && t.outcome.is_success() {
             paired += 1;
-            t_mpc += m.time_s;
-            t_trk += t.time_s;
-            sw_mpc += m.max_swing_deg;
-            sw_trk += t.max_swing_deg;
+            t_mpc += m.metrics.time_s;
+            t_trk += t.metrics.time_s;
+            sw_mpc += m.metrics.max_swing_deg;
+            sw_trk += t.metrics.max_swing_deg;
         }
     }
     let n = f64::from(paired.max(1));

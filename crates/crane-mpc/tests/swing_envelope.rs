@@ -26,21 +26,21 @@ fn steps_outside_the_plans_swing_envelope_are_counted() {
     let none = run(&mut env, &mut trk, None);
     assert_eq!(none.envelope_exceeded_steps, None);
     assert!(
-        none.max_swing_deg > 1.0,
+        none.metrics.max_swing_deg > 1.0,
         "the tracker swings: {}",
-        none.max_swing_deg
+        none.metrics.max_swing_deg
     );
-    let wide = run(&mut env, &mut trk, Some(none.max_swing_deg + 0.5));
+    let wide = run(&mut env, &mut trk, Some(none.metrics.max_swing_deg + 0.5));
     assert_eq!(wide.envelope_exceeded_steps, Some(0));
-    let half = run(&mut env, &mut trk, Some(0.5 * none.max_swing_deg));
+    let half = run(&mut env, &mut trk, Some(0.5 * none.metrics.max_swing_deg));
     let tight = run(&mut env, &mut trk, Some(0.05));
     let (h, t) = (
         half.envelope_exceeded_steps.expect("counted"),
         tight.envelope_exceeded_steps.expect("counted"),
     );
     assert!(
-        h > 0 && t > h && t <= tight.steps,
+        h > 0 && t > h && t <= tight.metrics.steps,
         "half {h}, tight {t} of {}",
-        tight.steps
+        tight.metrics.steps
     );
 }

@@ -690,7 +690,9 @@ fn planner_actions(
             entries.len()
         )));
     };
-    let mut pair = (entry.build)(&s).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let mut pair = entry
+        .build(&s)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let task = episode_task(&s, seed.unwrap_or(s.seed), episode);
     py.detach(move || {
         let plan = match pair.planner.as_mut() {

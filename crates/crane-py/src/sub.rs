@@ -43,7 +43,7 @@ pub enum ArgError {
 pub fn scenario(spec: &str, overrides: &[String]) -> Result<Arc<Scenario>, ArgError> {
     let mut sets = Vec::new();
     for o in overrides {
-        sets.push(FieldSet::parse(o).map_err(ArgError::Value)?);
+        sets.push(FieldSet::parse(o).map_err(|e| ArgError::Value(e.to_string()))?);
     }
     let looks_like_path = spec.ends_with(".toml") || spec.contains('/');
     if looks_like_path && !std::path::Path::new(spec).is_file() {

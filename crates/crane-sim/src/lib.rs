@@ -23,11 +23,9 @@
 //!   true [`Step::state`]), and actuators that act late or at other speeds.
 //!
 //! # Solver settings, as measured
-//! Joint type: impulse joints. A multibody chain costs 150-2,100 us per physics step
-//! against 12-83 us for impulse joints, a 20-link multibody chain blows up when dragged
-//! over a box, and a multibody rope hanging from a kinematic body does not swing when
-//! that body moves (measurements in shared/STACK.md); impulse joints to the kinematic
-//! tip swing as a pendulum should (test `free_swing_*`).
+//! Joint type: impulse joints. A multibody rope hanging from a kinematic body does not
+//! swing when that body moves, and a long multibody chain dragged over a box blows up;
+//! impulse joints to the kinematic tip swing as a pendulum should (test `free_swing_*`).
 //!
 //! Solver settings: `cargo bench -p crane-sim --bench env_step -- --sweep` measures the
 //! peak rope stretch while the lifted payload is slewed at 1 m/s^2 to 1 m/s and stopped
@@ -59,7 +57,8 @@ mod world;
 
 pub use env::{Env, SimError, Step, StepInfo};
 pub use runner::{
-    EpisodeSummary, Placement, RunOptions, TraceRow, TraceSample, run_episode, run_task,
+    EpisodeMetrics, EpisodeSummary, Placement, RunOptions, TraceRow, TraceSample, run_episode,
+    run_task,
 };
 pub use world::{Contact, CraneWorld, LoadPart};
 

@@ -109,35 +109,84 @@ pub struct Placement {
     pub ended_by: Option<Outcome>,
 }
 
+/// The numbers a run measures of every episode, each with the format its table cell
+/// takes (see [`crane_core::cells`]): a field added here is a column of the harness's
+/// `episodes.csv` and of its shard records, with nothing else to change.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeMetrics {
+    /// Simulated time to the end of the episode, the placement window aside (s).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub time_s: f64,
+    /// Control steps taken.
+    pub steps: u32,
+    /// Length of the payload's path (m).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub path_m: f64,
+    /// Largest swing angle (deg).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub max_swing_deg: f64,
+    /// Root-mean-square swing angle over the control steps (deg).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub rms_swing_deg: f64,
+    /// Swing angle at the last step (deg).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub residual_swing_deg: f64,
+    /// Distance from the payload centre to the target at the end (m).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub final_error_m: f64,
+    /// Smallest distance between the payload and an obstacle or environment item over
+    /// the control steps (m); infinite when the scene has none (an empty cell).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub min_clearance_m: f64,
+    /// Wall time of the path planner that planned the episode's path (ms; 0 without
+    /// one): measured and set by whoever planned, the runner only follows the plan.
+    #[serde(with = "crane_core::cells::dp3")]
+    pub plan_ms: f64,
+    /// Mean wall time of one controller decision (us).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub act_us_mean: f64,
+    /// Largest wall time of one controller decision (us).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub act_us_max: f64,
+    /// Decisions where the controller fell back to its safe action.
+    pub fallbacks: u64,
+}
+
+impl EpisodeMetrics {
+    /// The metrics of an episode that ended before its first step, `final_error_m` from
+    /// the target.
+    pub fn before_start(final_error_m: f64) -> EpisodeMetrics {
+        EpisodeMetrics {
+            time_s: 0.0,
+            steps: 0,
+            path_m: 0.0,
+            max_swing_deg: 0.0,
+            rms_swing_deg: 0.0,
+            residual_swing_deg: 0.0,
+            final_error_m,
+            min_clearance_m: f64::INFINITY,
+            plan_ms: 0.0,
+            act_us_mean: 0.0,
+            act_us_max: 0.0,
+            fallbacks: 0,
+        }
+    }
+}
+
+impl Default for EpisodeMetrics {
+    fn default() -> EpisodeMetrics {
+        EpisodeMetrics::before_start(f64::NAN)
+    }
+}
+
 /// What an episode did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeSummary {
     /// How it ended (`Timeout` on truncation); `Reached` when the payload reached the
     /// target, whatever happened in the placement window after it.
     pub outcome: Outcome,
-    /// Simulated time to the end of the episode, the placement window aside (s).
-    pub time_s: f64,
-    /// Control steps taken.
-    pub steps: u32,
-    /// Length of the payload's path (m).
-    pub path_m: f64,
-    /// Largest swing angle (deg).
-    pub max_swing_deg: f64,
-    /// Root-mean-square swing angle over the control steps (deg).
-    pub rms_swing_deg: f64,
-    /// Swing angle at the last step (deg).
-    pub residual_swing_deg: f64,
-    /// Distance from the payload centre to the target at the end (m).
-    pub final_error_m: f64,
-    /// Smallest distance between the payload and an obstacle or environment item over
-    /// the control steps (m); infinite when the scene has none.
-    pub min_clearance_m: f64,
-    /// Mean wall time of one controller decision (us).
-    pub act_us_mean: f64,
-    /// Largest wall time of one controller decision (us).
-    pub act_us_max: f64,
-    /// Decisions where the controller fell back to its safe action.
-    pub fallbacks: u64,
+    /// What was measured.
+    pub metrics: EpisodeMetrics,
     /// The placement window, for an episode that reached the target with
     /// [`RunOptions::settle`] on.
     pub placement: Option<Placement>,
@@ -159,17 +208,7 @@ impl EpisodeSummary {
     pub fn before_start(outcome: Outcome, final_error_m: f64) -> EpisodeSummary {
         EpisodeSummary {
             outcome,
-            time_s: 0.0,
-            steps: 0,
-            path_m: 0.0,
-            max_swing_deg: 0.0,
-            rms_swing_deg: 0.0,
-            residual_swing_deg: 0.0,
-            final_error_m,
-            min_clearance_m: f64::INFINITY,
-            act_us_mean: 0.0,
-            act_us_max: 0.0,
-            fallbacks: 0,
+            metrics: EpisodeMetrics::before_start(final_error_m),
             envelope_exceeded_steps: None,
             placement: None,
             trace: Vec::new(),
@@ -232,7 +271,8 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
                     &pose,
                     payload_shape.as_ref(),
                 ) {
-                    s.min_clearance_m = s.min_clearance_m.min(f64::from(d.distance));
+                    s.metrics.min_clearance_m =
+                        s.metrics.min_clearance_m.min(f64::from(d.distance));
                 }
             }
         }
@@ -240,12 +280,15 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
         let action = ctrl.act(&obs);
         let us = t0.elapsed().as_secs_f64() * 1e6;
         act_total_us += us;
-        s.act_us_max = s.act_us_max.max(us);
+        s.metrics.act_us_max = s.metrics.act_us_max.max(us);
         let prev = state.payload_pos;
         let st = env.step(action);
-        s.steps += 1;
-        s.path_m += (st.state.payload_pos - prev).length();
-        s.max_swing_deg = s.max_swing_deg.max(st.info.max_swing_rad.to_degrees());
+        s.metrics.steps += 1;
+        s.metrics.path_m += (st.state.payload_pos - prev).length();
+        s.metrics.max_swing_deg = s
+            .metrics
+            .max_swing_deg
+            .max(st.info.max_swing_rad.to_degrees());
         if let (Some(n), Some(e)) = (s.envelope_exceeded_steps.as_mut(), opts.swing_envelope_deg) {
             *n += u32::from(st.info.max_swing_rad.to_degrees() > e);
         }
@@ -262,18 +305,18 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
             break;
         }
     }
-    s.time_s = state.time_s;
-    s.residual_swing_deg = state.swing.angle_rad.to_degrees();
-    s.final_error_m = state.distance_m;
-    s.rms_swing_deg = (sum_sq / f64::from(s.steps.max(1))).sqrt();
-    let mut decisions = s.steps;
+    s.metrics.time_s = state.time_s;
+    s.metrics.residual_swing_deg = state.swing.angle_rad.to_degrees();
+    s.metrics.final_error_m = state.distance_m;
+    s.metrics.rms_swing_deg = (sum_sq / f64::from(s.metrics.steps.max(1))).sqrt();
+    let mut decisions = s.metrics.steps;
     if opts.settle && env.continue_after_reach() {
         let (p, steps, us) = settle(env, ctrl, (obs, state), opts, (&mut s.trace, &mut s.rows));
         decisions += steps;
         act_total_us += us.0;
-        s.act_us_max = s.act_us_max.max(us.1);
-        s.residual_swing_deg = p.residual_swing_deg;
-        s.final_error_m = p.error_m;
+        s.metrics.act_us_max = s.metrics.act_us_max.max(us.1);
+        s.metrics.residual_swing_deg = p.residual_swing_deg;
+        s.metrics.final_error_m = p.error_m;
         s.placement = Some(p);
     } else {
         if opts.trace {
@@ -284,8 +327,8 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
         }
     }
     s.contact_point = env.contact_point();
-    s.act_us_mean = act_total_us / f64::from(decisions.max(1));
-    s.fallbacks = ctrl.stats().fallbacks;
+    s.metrics.act_us_mean = act_total_us / f64::from(decisions.max(1));
+    s.metrics.fallbacks = ctrl.stats().fallbacks;
     s
 }
 

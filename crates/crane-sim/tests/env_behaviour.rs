@@ -86,6 +86,12 @@ fn lidar_warns_within_range_of_the_fence_and_not_beyond() {
             .expect("distance")
             .distance;
         let d = f64::from(d);
+        let bit = st.obs.paper_vector()[7];
+        assert_eq!(
+            bit,
+            if st.obs.warning { 1.0 } else { 0.0 },
+            "Table 1's warning bit"
+        );
         if d > s.lidar.range_m {
             far += 1;
             assert!(!st.obs.warning, "warning with the fence {d:.2} m away");
@@ -154,7 +160,16 @@ fn paper_observation_has_table_1_layout() {
     assert_eq!(v[0], o.payload_pos.x as f32);
     assert_eq!(v[3], o.target.x as f32);
     assert!((f64::from(v[6]) - (o.payload_pos - o.target).length()).abs() < 1e-4);
-    assert!(v[7] == 0.0 || v[7] == 1.0);
+    // The warning bit: any ray's range below the lidar's range (it toggles in
+    // `lidar_warns_within_range_of_the_fence_and_not_beyond`).
+    let range = common::scenario("loading_lidar").lidar.range_m;
+    assert_eq!(
+        o.warning,
+        o.lidar_m.iter().any(|&d| f64::from(d) < range),
+        "{:?}",
+        o.lidar_m
+    );
+    assert_eq!(v[7], if o.warning { 1.0 } else { 0.0 });
     assert_eq!(v[9], 0.0);
 }
 

@@ -40,8 +40,10 @@ const f32 = (b64) => decode(b64, Float32Array, DataView.prototype.getFloat32);
 const u32 = (b64) => decode(b64, Uint32Array, DataView.prototype.getUint32);
 
 const PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22"];
-const planners = [...new Set(DATA.episodes.map((e) => e.planner))];
-const plannerColor = (p) => PALETTE[planners.indexOf(p) % PALETTE.length];
+// A PPO model's training seeds are one entry of the legend and the planner list, in
+// one colour; the seed is chosen beside the planner.
+const models = [...new Set(DATA.episodes.map((e) => e.model))];
+const modelColor = (m) => PALETTE[models.indexOf(m) % PALETTE.length];
 
 for (const ep of DATA.episodes) {
   ep.values = f32(ep.data);
@@ -291,14 +293,14 @@ function showPaths(b, target, ep) {
       const o = i * other.k;
       pts.push([other.values[o + other.col.payload_x_m], other.values[o + other.col.payload_y_m], other.values[o + other.col.payload_z_m]]);
     }
-    const line = pathLine(pts, plannerColor(other.planner), false);
+    const line = pathLine(pts, modelColor(other.model), false);
     if (other !== ep) {
       line.material.transparent = true;
       line.material.opacity = 0.3;
     }
     b.paths.add(line);
   }
-  if (ep.plan) b.paths.add(pathLine(ep.plan, plannerColor(ep.planner), true));
+  if (ep.plan) b.paths.add(pathLine(ep.plan, modelColor(ep.model), true));
 }
 
 function draw() {
@@ -402,7 +404,7 @@ function drawSwing(s) {
   g.stroke();
   g.setLineDash([]);
   for (const e of target.episodes) {
-    g.strokeStyle = plannerColor(e.planner);
+    g.strokeStyle = modelColor(e.model);
     g.globalAlpha = e === ep ? 1 : 0.3;
     g.lineWidth = e === ep ? 2 : 1;
     g.beginPath();
@@ -502,6 +504,8 @@ window.addEventListener("resize", resize);
 // ---------- controls ----------
 const targetSel = document.getElementById("target");
 const plannerSel = document.getElementById("planner");
+const seedSel = document.getElementById("seed");
+const seedLabel = document.getElementById("seed-label");
 const playBtn = document.getElementById("play");
 const speedSel = document.getElementById("speed");
 const scrub = document.getElementById("scrub");
@@ -513,19 +517,31 @@ targets.forEach((t, i) => {
   o.textContent = `${t.scenario} #${t.episode} (${ok}/${t.episodes.length} succeed)`;
   targetSel.appendChild(o);
 });
-function fillPlanners(t, planner) {
+function fillPlanners(t, ep) {
   plannerSel.innerHTML = "";
-  for (const e of t.episodes) {
+  for (const m of [...new Set(t.episodes.map((e) => e.model))]) {
+    const mine = t.episodes.filter((e) => e.model === m);
     const o = document.createElement("option");
-    o.value = e.planner;
-    o.textContent = `${e.planner}: ${e.outcome}`;
+    o.value = m;
+    const ok = mine.filter((e) => e.success).length;
+    o.textContent = mine[0].train_seed === null ? `${m}: ${mine[0].outcome}` : `${m}: ${ok}/${mine.length} seeds succeed`;
     plannerSel.appendChild(o);
   }
-  plannerSel.value = planner;
+  plannerSel.value = ep.model;
+  seedSel.innerHTML = "";
+  const seeds = t.episodes.filter((e) => e.model === ep.model);
+  for (const e of seeds) {
+    const o = document.createElement("option");
+    o.value = e.planner;
+    o.textContent = e.train_seed === null ? e.planner : `seed ${e.train_seed}: ${e.outcome}`;
+    seedSel.appendChild(o);
+  }
+  seedSel.value = ep.planner;
+  seedLabel.hidden = ep.train_seed === null;
 }
 function legend() {
   const el = document.getElementById("legend");
-  const items = planners.map((p) => `<span><i style="background:${plannerColor(p)}"></i>${esc(p)}</span>`);
+  const items = models.map((m) => `<span><i style="background:${modelColor(m)}"></i>${esc(m)}</span>`);
   items.push(`<span><i style="background:${COLORS.target}"></i>target region and reach tolerance</span>`);
   items.push(`<span><i style="background:${COLORS.collision}"></i>collision</span>`);
   items.push("<span>solid: payload paths, dashed: planned tip path; drag to turn, shift-drag to pan, wheel to zoom</span>");
@@ -546,7 +562,7 @@ function select(scenario, episode, planner) {
   if (!sameTarget) frameCamera(b, ep);
   cur = { target: t, ep, b };
   targetSel.value = String(ti);
-  fillPlanners(t, ep.planner);
+  fillPlanners(t, ep);
   showPaths(b, t, ep);
   time = Math.min(time, ep.duration);
   if (!sameTarget) time = 0;
@@ -558,9 +574,14 @@ function seek(t) {
 }
 targetSel.addEventListener("change", () => {
   const t = targets[Number(targetSel.value)];
-  select(t.scenario, t.episode, plannerSel.value);
+  select(t.scenario, t.episode, seedSel.value);
 });
-plannerSel.addEventListener("change", () => select(cur.target.scenario, cur.target.episode, plannerSel.value));
+plannerSel.addEventListener("change", () => {
+  const t = cur.target;
+  const first = t.episodes.find((e) => e.model === plannerSel.value);
+  select(t.scenario, t.episode, first.planner);
+});
+seedSel.addEventListener("change", () => select(cur.target.scenario, cur.target.episode, seedSel.value));
 speedSel.addEventListener("change", () => (speed = Number(speedSel.value)));
 scrub.addEventListener("input", () => {
   playing = false;
@@ -638,6 +659,8 @@ replay.state = () => {
   return {
     scenario: ep.scenario,
     planner: ep.planner,
+    model: ep.model,
+    legend: models.length,
     episode: ep.episode,
     time,
     duration: ep.duration,
