@@ -108,6 +108,32 @@ fn ppo_learns_the_point_mass_task() {
     );
 }
 
+/// The plain gradient learns the toy task as burn's does, and its runs are the same bit
+/// for bit on 1 and 3 threads (its minibatch shards are fixed, summed in order).
+#[test]
+fn the_plain_gradient_learns_and_does_not_depend_on_the_thread_count() {
+    let run = |threads: usize, iterations: usize| {
+        let mut t = toy_trainer(PpoConfig {
+            gradient: crane_ppo::Gradient::Plain,
+            ..toy_config(1, threads)
+        });
+        let losses: Vec<u64> = (0..iterations)
+            .map(|_| t.iterate(40 * 1024).unwrap().policy_loss.to_bits())
+            .collect();
+        let w: Vec<u32> = t.model().parameters().iter().map(|x| x.to_bits()).collect();
+        (t, losses, w)
+    };
+    let (mut t, a, wa) = run(2, 40);
+    let learned = eval_success(&mut t.policy());
+    assert!(learned >= 0.9, "learned policy succeeds only {learned}");
+    let (_, b, wb) = run(1, 3);
+    let (_, c, wc) = run(3, 3);
+    assert_eq!(b, a[..3]);
+    assert_eq!(c, b);
+    assert!(wb == wc, "weights differ between 1 and 3 threads");
+    assert!(wa != wb);
+}
+
 /// One gradient step on a minibatch where action A has a positive advantage and action B
 /// a negative one must raise log p(A) and lower log p(B); a flipped sign does the opposite.
 #[test]
