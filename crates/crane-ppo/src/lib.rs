@@ -26,10 +26,14 @@
 //! - The rollout's forward passes and [`Policy::act`] run on [`FastNet`], a plain-Rust
 //!   copy of the weights (a few microseconds per observation, where a burn forward pass
 //!   of batch 1 costs tens); the update runs on burn with autodiff. A test checks that
-//!   both compute the same function.
+//!   both compute the same function. With `gradient = "plain"` the update's gradient is
+//!   hand-written backpropagation instead ([`grad`]: the same loss to float rounding,
+//!   about twice as fast, minibatch shards on the run's threads); Adam and the
+//!   checkpoints stay burn's.
 //! - Every draw comes from a generator per purpose and environment seeded from
-//!   `PpoConfig::seed`; the environments' threads share nothing, so a run is the same
-//!   bit for bit whatever `threads` is (tested).
+//!   `PpoConfig::seed`; the environments' threads share nothing and the plain
+//!   gradient's shards are fixed, so a run is the same bit for bit whatever `threads` is
+//!   (tested for both gradients).
 //! - Training on the crane uses a reach-tolerance [`Curriculum`] of the recipe, whose
 //!   stages may also scale the obstacles, change reward terms, cap the exploration noise,
 //!   draw targets near obstacles and weight the scenes. The experiments behind the
