@@ -1,9 +1,8 @@
-//! The committed recipes are the committed runs' recipes: every run under `results/models`
+//! The committed recipes and the committed runs agree: every run under `results/models`
 //! (`<recipe>/seed<k>/`) names its recipe and seed; the recipe resolves to the run's PPO
-//! configuration, reward terms, scenes and curriculum as its `run.toml` records them, and a
-//! prefix of the recipe's run (its first two rollouts and one update) writes the same
-//! learning-curve rows, byte for byte. The whole run is not repeated here: that is
-//! `train-ppo` with the recipe and seed, whose curve and model the committed ones are.
+//! configuration, reward terms, scenes and curriculum as its `run.toml` records them, and
+//! the recipe's run writes the first rows of the committed learning curve byte for byte
+//! (a prefix of every run, a longer one across a curriculum stage change for one run).
 
 use std::path::{Path, PathBuf};
 
@@ -182,13 +181,34 @@ fn every_committed_run_has_its_recipe_and_they_resolve_to_its_settings() {
     }
 }
 
-/// Two rollouts of every committed run (the first with the initial weights, the second
-/// after one update): the same rows as its committed learning curve.
+/// Rows compared on every committed run: the first rollout with the initial weights and
+/// the next ones after an update each.
+const EVERY_RUN_ROWS: usize = 4;
+
+/// The run compared on a longer prefix, and how many rows: `model2_loading` seed 0 (the
+/// fastest scene) up to past its first curriculum stage change (at step 110,592, row 27).
+const LONG_RUN: (&str, u64, usize) = ("model2_loading", 0, 30);
+
+/// The first rows of every committed run's learning curve, byte for byte, from its recipe
+/// and seed: `EVERY_RUN_ROWS` rollouts of each run (the first with the initial weights,
+/// each next one after an update), and `LONG_RUN`'s longer prefix, which takes its
+/// curriculum across a stage change.
 #[test]
 fn a_prefix_of_every_recipe_run_writes_its_committed_learning_curve() {
-    const ROWS: usize = 2;
     let tmp = std::env::temp_dir().join(format!("crane-recipes-{}", std::process::id()));
-    for (i, (dir, file, seed)) in committed_runs().iter().enumerate() {
+    let runs = committed_runs();
+    let long = root().join(format!("results/models/{}/seed{}", LONG_RUN.0, LONG_RUN.1));
+    assert!(
+        runs.iter().any(|r| r.0 == long),
+        "no run {}",
+        long.display()
+    );
+    for (i, (dir, file, seed)) in runs.iter().enumerate() {
+        let rows = if *dir == long {
+            LONG_RUN.2
+        } else {
+            EVERY_RUN_ROWS
+        };
         let mut loaded = Recipe::load(file).unwrap();
         // No model selection: it does not change the curve.
         loaded.recipe.validation_episodes = 0;
@@ -198,15 +218,29 @@ fn a_prefix_of_every_recipe_run_writes_its_committed_learning_curve() {
             out: out.clone(),
             threads: 2,
             resume: None,
-            stop_at: Some((ROWS * loaded.recipe.ppo.0.n_steps) as u64),
+            stop_at: Some((rows * loaded.recipe.ppo.0.n_steps) as u64),
             force: false,
         };
         train(&loaded, &opts, &mut |_| {}).unwrap();
         let got = std::fs::read_to_string(out.join("learning_curve.csv")).unwrap();
         let want = std::fs::read_to_string(dir.join("learning_curve.csv")).unwrap();
-        let head = |s: &str| s.lines().take(1 + ROWS).collect::<Vec<_>>().join("\n");
+        let head = |s: &str| s.lines().take(1 + rows).collect::<Vec<_>>().join("\n");
+        assert!(want.lines().count() > 1 + rows, "{}", dir.display());
         assert_eq!(head(&got), head(&want), "{}", dir.display());
-        assert_eq!(got.lines().count(), 1 + ROWS, "{got}");
+        assert_eq!(got.lines().count(), 1 + rows, "{got}");
+        if *dir == long {
+            // The prefix crosses a stage change.
+            let record: toml::Table = std::fs::read_to_string(out.join("run.toml"))
+                .unwrap()
+                .parse()
+                .unwrap();
+            let stages = record.get("stages").and_then(|s| s.as_array());
+            assert!(
+                stages.is_some_and(|s| !s.is_empty()),
+                "{}: no stage change in the prefix",
+                dir.display()
+            );
+        }
     }
     std::fs::remove_dir_all(&tmp).unwrap();
 }
