@@ -123,7 +123,7 @@ fn the_plain_gradient_learns_and_does_not_depend_on_the_thread_count() {
         let w: Vec<u32> = t.model().parameters().iter().map(|x| x.to_bits()).collect();
         (t, losses, w)
     };
-    let (mut t, a, wa) = run(2, 40);
+    let (t, a, wa) = run(2, 40);
     let learned = eval_success(&mut t.policy());
     assert!(learned >= 0.9, "learned policy succeeds only {learned}");
     let (_, b, wb) = run(1, 3);
