@@ -88,29 +88,37 @@ fn closes(line: &str, open: (char, usize)) -> bool {
         && line.trim().chars().all(|x| x == open.0)
 }
 
+/// Every line of the document, `None` for the fence lines and the lines between them.
+fn prose_lines(text: &str) -> Vec<Option<&str>> {
+    let mut open: Option<(char, usize)> = None;
+    text.lines()
+        .map(|line| {
+            if let Some(f) = open {
+                if closes(line, f) {
+                    open = None;
+                }
+                return None;
+            }
+            if let Some(f) = fence(line) {
+                open = Some(f);
+                return None;
+            }
+            Some(line)
+        })
+        .collect()
+}
+
 /// The document's text outside fenced code blocks, as blocks of consecutive non-blank
 /// lines, each with the line number of its first line. Code spans may run over line
 /// breaks within a block, never across blocks, as in CommonMark.
 fn blocks(text: &str) -> Vec<(usize, String)> {
     let mut out = Vec::new();
     let mut current: Option<(usize, String)> = None;
-    let mut open: Option<(char, usize)> = None;
-    for (i, line) in text.lines().enumerate() {
-        if let Some(f) = open {
-            if closes(line, f) {
-                open = None;
-            }
-            continue;
-        }
-        if let Some(f) = fence(line) {
-            open = Some(f);
+    for (i, line) in prose_lines(text).into_iter().enumerate() {
+        let Some(line) = line.filter(|l| !l.trim().is_empty()) else {
             out.extend(current.take());
             continue;
-        }
-        if line.trim().is_empty() {
-            out.extend(current.take());
-            continue;
-        }
+        };
         match &mut current {
             Some((_, block)) => {
                 block.push('\n');
@@ -278,18 +286,7 @@ fn slug(heading: &str) -> String {
 /// numbered as GitHub numbers them.
 fn anchors(text: &str) -> BTreeSet<String> {
     let mut ids = BTreeSet::new();
-    let mut open: Option<(char, usize)> = None;
-    for line in text.lines() {
-        if let Some(f) = open {
-            if closes(line, f) {
-                open = None;
-            }
-            continue;
-        }
-        if let Some(f) = fence(line) {
-            open = Some(f);
-            continue;
-        }
+    for line in prose_lines(text).into_iter().flatten() {
         let t = line.trim_start_matches(' ');
         if line.len() - t.len() > 3 {
             continue;

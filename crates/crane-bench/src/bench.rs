@@ -610,39 +610,24 @@ pub fn merge(
         serde_json::to_string(v).unwrap_or_default()
     }
     for (d, m) in dirs.iter().zip(&metas) {
-        let differs = |key: &str, a: String, b: String| {
-            refuse(format!(
-                "{} differs from {} in `{key}`: {a} against {b}",
-                d.display(),
-                dirs[0].display(),
-            ))
-        };
-        if m.tool != first.tool {
-            return Err(differs("tool", json(&m.tool), json(&first.tool)));
-        }
-        if m.git_revision != first.git_revision {
-            return Err(differs(
+        // The fields the shards of one run share, compared as meta.json writes them.
+        let shared = [
+            ("tool", json(&m.tool), json(&first.tool)),
+            (
                 "git_revision",
                 json(&m.git_revision),
                 json(&first.git_revision),
-            ));
-        }
-        if m.versions != first.versions {
-            return Err(differs(
-                "versions",
-                json(&m.versions),
-                json(&first.versions),
-            ));
-        }
-        if m.request != first.request {
-            return Err(differs("request", json(&m.request), json(&first.request)));
-        }
-        if m.planners != first.planners {
-            return Err(differs(
-                "planners",
-                json(&m.planners),
-                json(&first.planners),
-            ));
+            ),
+            ("versions", json(&m.versions), json(&first.versions)),
+            ("request", json(&m.request), json(&first.request)),
+            ("planners", json(&m.planners), json(&first.planners)),
+        ];
+        if let Some((key, a, b)) = shared.into_iter().find(|(_, a, b)| a != b) {
+            return Err(refuse(format!(
+                "{} differs from {} in `{key}`: {a} against {b}",
+                d.display(),
+                dirs[0].display(),
+            )));
         }
     }
     let mut shards = Vec::new();

@@ -365,7 +365,7 @@ pub struct PpoModel {
 impl PpoModel {
     /// The recipe (and model folder) whose policy runs `task` scenarios: `model1_loading`.
     pub fn recipe(&self, task: TaskKind) -> String {
-        format!("{}_{}", self.name, self.protocol.trained_on(task).name())
+        recipe_name(self.name, self.protocol, task)
     }
 
     /// The harness entry name of training seed `seed` (`ppo-model1-s3`).
@@ -473,6 +473,12 @@ pub fn group_name(name: &str) -> &str {
     ppo_entry(name).map_or(name, |(m, _)| m.entry)
 }
 
+/// The recipe of `model`'s policy for `task` scenarios under `protocol`:
+/// `<model>_<training task>` (`model1_loading`, ...).
+fn recipe_name(model: &str, protocol: Protocol, task: TaskKind) -> String {
+    format!("{model}_{}", protocol.trained_on(task).name())
+}
+
 /// The run directory of `model`'s policy for `task` scenarios under `protocol`, trained
 /// with `seed`: `<models>/<recipe>/seed<seed>/`, the recipe being
 /// `recipes/<model>_<training task>.toml` (`model1_loading`, ...).
@@ -484,7 +490,7 @@ pub fn run_dir_in(
     seed: u64,
 ) -> PathBuf {
     models
-        .join(format!("{model}_{}", protocol.trained_on(task).name()))
+        .join(recipe_name(model, protocol, task))
         .join(format!("seed{seed}"))
 }
 

@@ -49,18 +49,14 @@ pub enum SweepError {
     )]
     Range(String),
     /// The field path or a value is refused as a setting.
-    #[error("{0}")]
-    Field(String),
+    #[error(transparent)]
+    Field(#[from] crane_core::OverrideError),
     /// A field swept by two axes.
     #[error("field `{0}` is swept twice")]
     SweptTwice(String),
     /// More cells than [`MAX_CELLS`].
     #[error("the sweep has {0} cells, more than {MAX_CELLS}")]
     TooManyCells(usize),
-}
-
-fn setting(spec: &str) -> Result<FieldSet, SweepError> {
-    FieldSet::parse(spec).map_err(|e| SweepError::Field(e.to_string()))
 }
 
 /// One swept field and its values.
@@ -81,7 +77,7 @@ impl Axis {
             .ok_or_else(|| SweepError::Syntax(spec.to_string()))?;
         let path = path.trim().to_string();
         // The path is checked the way a single setting's is.
-        setting(&format!("{path}=0"))?;
+        FieldSet::parse(&format!("{path}=0"))?;
         let mut values = Vec::new();
         for item in split_top(list) {
             let item = item.trim();
@@ -90,7 +86,7 @@ impl Axis {
             }
             match parse_range(item)? {
                 Some(r) => values.extend(r),
-                None => values.push(setting(&format!("{path}={item}"))?.value),
+                None => values.push(FieldSet::parse(&format!("{path}={item}"))?.value),
             }
             if values.len() > MAX_CELLS {
                 return Err(SweepError::TooManyValues(spec.to_string()));

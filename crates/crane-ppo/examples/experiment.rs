@@ -306,7 +306,7 @@ fn validate(exp: &Exp, ctrl: &mut PpoController, s: Arc<Scenario>) -> Result<(),
 /// Validates every checkpoint of `<out>/checkpoints` on the training scenes.
 fn select_table(exp: &Exp, scenes: &[Arc<Scenario>]) -> ExitCode {
     let dir = exp.out.join("checkpoints");
-    let paths = match crane_ppo::select::checkpoints_in(&dir, u64::MAX) {
+    let paths = match crane_ppo::checkpoint::checkpoints_in(&dir, u64::MAX) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("{e}");

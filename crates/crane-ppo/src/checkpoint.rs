@@ -316,6 +316,25 @@ fn checkpoint_step(path: &Path) -> Option<u64> {
         .ok()
 }
 
+/// The checkpoints `step_<N>.ppo` in `dir` with `N <= max_steps`, in step order.
+pub fn checkpoints_in(dir: &Path, max_steps: u64) -> Result<Vec<PathBuf>, PpoError> {
+    let mut found: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
+        .map_err(|source| PpoError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?
+        .flatten()
+        .map(|e| e.path())
+        .filter_map(|p| {
+            checkpoint_step(&p)
+                .filter(|&k| k <= max_steps)
+                .map(|k| (k, p))
+        })
+        .collect();
+    found.sort();
+    Ok(found.into_iter().map(|(_, p)| p).collect())
+}
+
 /// A checkpoint found to resume from.
 #[derive(Debug)]
 pub struct Found {
@@ -332,18 +351,8 @@ pub struct Found {
 /// on the way, newest first, with why.
 pub fn last_checkpoint(run_dir: &Path) -> Result<Found, PpoError> {
     let dir = run_dir.join("checkpoints");
-    let mut files: Vec<(u64, PathBuf)> = std::fs::read_dir(&dir)
-        .map_err(|source| PpoError::Io {
-            path: dir.clone(),
-            source,
-        })?
-        .flatten()
-        .map(|e| e.path())
-        .filter_map(|p| checkpoint_step(&p).map(|k| (k, p)))
-        .collect();
-    files.sort();
     let mut refused = Vec::new();
-    for (_, path) in files.into_iter().rev() {
+    for path in checkpoints_in(&dir, u64::MAX)?.into_iter().rev() {
         match Checkpoint::load(&path) {
             Ok(c) if c.meta.format_version != FORMAT_VERSION => refused.push((
                 path,

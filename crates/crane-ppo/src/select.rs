@@ -16,7 +16,7 @@ use crane_sim::{Env, RunOptions, SimConfig, run_task};
 
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::Checkpoint;
+use crate::checkpoint::{Checkpoint, checkpoints_in};
 use crate::controller::PpoController;
 use crate::error::PpoError;
 use crate::policy::Policy;
@@ -69,6 +69,17 @@ pub struct Tally {
     pub successes: Vec<u32>,
 }
 
+/// Whether a candidate with `ok[k]` successes in the first `done[k]` of `episodes`
+/// targets of each scene `k` can still end with (total, lowest scene) successes above
+/// `beat`: only if it does with every target left a success, since that outcome is at
+/// least as high in both.
+fn can_beat(ok: &[u32], done: &[u32], episodes: u32, beat: (u32, u32)) -> bool {
+    let most = |k: usize| ok[k] + (episodes - done[k]);
+    let total = (0..ok.len()).map(most).sum::<u32>();
+    let lowest = (0..ok.len()).map(most).min().unwrap_or(0);
+    (total, lowest) > beat
+}
+
 /// Runs `policy` on the validation targets, target `i` of every scene before target
 /// `i + 1`, and stops as soon as its successes, with every target left counted as a
 /// success, could no longer give a (total, lowest scene) pair above `beat`.
@@ -102,13 +113,8 @@ fn validate_against(
             );
             ok[k] += u32::from(r.outcome.is_success());
             done[k] += 1;
-            if let Some(b) = beat {
-                let most = |k: usize| ok[k] + (episodes - done[k]);
-                let total = (0..ok.len()).map(most).sum::<u32>();
-                let lowest = (0..ok.len()).map(most).min().unwrap_or(0);
-                if (total, lowest) <= b {
-                    break 'targets;
-                }
+            if beat.is_some_and(|b| !can_beat(&ok, &done, episodes, b)) {
+                break 'targets;
             }
         }
     }
@@ -129,28 +135,6 @@ fn validate_against(
         targets,
         successes: ok,
     })
-}
-
-/// The checkpoints `step_<N>.ppo` in `dir` with `N <= max_steps`, in step order.
-pub fn checkpoints_in(dir: &Path, max_steps: u64) -> Result<Vec<PathBuf>, PpoError> {
-    let mut found: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
-        .map_err(|source| PpoError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let step: u64 = name
-                .strip_prefix("step_")?
-                .strip_suffix(".ppo")?
-                .parse()
-                .ok()?;
-            (step <= max_steps).then(|| (step, e.path()))
-        })
-        .collect();
-    found.sort();
-    Ok(found.into_iter().map(|(_, p)| p).collect())
 }
 
 /// One candidate's result.
@@ -343,6 +327,40 @@ mod tests {
         Validation {
             success: s.to_vec(),
         }
+    }
+
+    /// The stopping rule against every way the targets left could turn out: a candidate
+    /// is stopped exactly when no outcome of them lifts its (total, lowest scene) pair
+    /// above the best one's.
+    #[test]
+    fn a_candidate_is_stopped_only_when_no_outcome_could_win() {
+        let episodes = 3u32;
+        let mut cases = 0;
+        // Two scenes: successes and targets run so far in each, and the pair to beat.
+        for d0 in 0..=episodes {
+            for d1 in 0..=episodes {
+                for o0 in 0..=d0 {
+                    for o1 in 0..=d1 {
+                        for bt in 0..=2 * episodes {
+                            for bm in 0..=episodes.min(bt) {
+                                let beat = (bt, bm);
+                                let mut wins = false;
+                                for r0 in 0..=episodes - d0 {
+                                    for r1 in 0..=episodes - d1 {
+                                        let (a, b) = (o0 + r0, o1 + r1);
+                                        wins |= (a + b, a.min(b)) > beat;
+                                    }
+                                }
+                                let got = can_beat(&[o0, o1], &[d0, d1], episodes, beat);
+                                assert_eq!(got, wins, "{o0}/{d0} {o1}/{d1} against {beat:?}");
+                                cases += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(cases > 1000);
     }
 
     #[test]
