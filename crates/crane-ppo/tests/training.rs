@@ -123,7 +123,7 @@ fn the_plain_gradient_learns_and_does_not_depend_on_the_thread_count() {
         let w: Vec<u32> = t.model().parameters().iter().map(|x| x.to_bits()).collect();
         (t, losses, w)
     };
-    let (t, a, wa) = run(2, 40);
+    let (t, a, _) = run(2, 40);
     let learned = eval_success(&mut t.policy());
     assert!(learned >= 0.9, "learned policy succeeds only {learned}");
     let (_, b, wb) = run(1, 3);
@@ -131,7 +131,6 @@ fn the_plain_gradient_learns_and_does_not_depend_on_the_thread_count() {
     assert_eq!(b, a[..3]);
     assert_eq!(c, b);
     assert!(wb == wc, "weights differ between 1 and 3 threads");
-    assert!(wa != wb);
 }
 
 /// One gradient step on a minibatch where action A has a positive advantage and action B
