@@ -50,9 +50,13 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn train(args: &[&str]) -> Command {
+    train_on(args, 1)
+}
+
+fn train_on(args: &[&str], threads: usize) -> Command {
     let mut c = Command::new(BIN);
     c.args(args)
-        .args(["--threads", "1", "--quiet"])
+        .args(["--threads", &threads.to_string(), "--quiet"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
     c
@@ -175,5 +179,51 @@ fn a_killed_run_resumes_to_the_same_bytes() {
         "{said}"
     );
     assert_same(&whole, &trunc);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The plain gradient (`gradient = "plain"`) resumes exactly too, on two threads, and
+/// its learning curve does not depend on the thread count (the checkpoints and the model
+/// record the thread count in their configuration, so only the curve is compared across
+/// thread counts).
+#[test]
+fn a_killed_run_of_the_plain_gradient_resumes_to_the_same_bytes() {
+    let dir = tmp("plain");
+    let recipe = dir.join("plain.toml");
+    let text = RECIPE.replace(
+        "hidden = [16, 16]",
+        "hidden = [16, 16]\ngradient = \"plain\"",
+    );
+    assert!(text.contains("gradient = \"plain\""));
+    std::fs::write(&recipe, text).unwrap();
+    let r = recipe.to_string_lossy().to_string();
+    let run = |name: &str, threads: usize| {
+        let out = dir.join(name);
+        let o = out.to_string_lossy().to_string();
+        finish(&mut train_on(
+            &["--recipe", &r, "--seed", "7", "--out", &o],
+            threads,
+        ));
+        out
+    };
+    let one = run("one", 1);
+    let two = run("two", 2);
+
+    let cut = dir.join("cut");
+    let c = cut.to_string_lossy().to_string();
+    kill_at(
+        train_on(&["--recipe", &r, "--seed", "7", "--out", &c], 2),
+        &cut,
+        4,
+    );
+    kill_at(train_on(&["--resume", &c], 2), &cut, 9);
+    let said = finish(&mut train_on(&["--resume", &c], 2));
+    assert!(said.contains("resume: from"), "{said}");
+    assert_same(&two, &cut);
+    let curve = |d: &Path| std::fs::read(d.join("learning_curve.csv")).unwrap();
+    assert!(
+        curve(&one) == curve(&two),
+        "the curve depends on the thread count"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -18,6 +18,7 @@
 //! phase update_optim_s <s>     the optimiser's steps
 //! phase checkpoint_s <s>
 //! phase selection_s <s>
+//! selection_share <selection / training loop>
 //! wall_s <s, selection included>
 //! ```
 #![allow(clippy::print_stdout, clippy::print_stderr, missing_docs)]
@@ -133,5 +134,6 @@ fn main() {
     println!("phase update_optim_s {:.3}", rec.update_optim_s);
     println!("phase checkpoint_s {:.3}", rec.checkpoint_s);
     println!("phase selection_s {selection_s:.3}");
+    println!("selection_share {:.3}", selection_s / rec.wall_s.max(1e-9));
     println!("wall_s {wall:.3}");
 }

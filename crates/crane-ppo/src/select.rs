@@ -9,7 +9,8 @@
 //! show it. Keeping the final policy would pick a point of that oscillation at random.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use crane_core::{Controller, Scenario, Task};
 use crane_sim::{Env, RunOptions, SimConfig, run_task};
@@ -80,61 +81,174 @@ fn can_beat(ok: &[u32], done: &[u32], episodes: u32, beat: (u32, u32)) -> bool {
     (total, lowest) > beat
 }
 
-/// Runs `policy` on the validation targets, target `i` of every scene before target
-/// `i + 1`, and stops as soon as its successes, with every target left counted as a
-/// success, could no longer give a (total, lowest scene) pair above `beat`.
+/// The counts of one candidate's validation: successes and targets run per scene.
+#[derive(Debug, Clone, PartialEq)]
+struct Count {
+    ok: Vec<u32>,
+    done: Vec<u32>,
+}
+
+impl Count {
+    fn tally(&self) -> Tally {
+        let success = self
+            .ok
+            .iter()
+            .zip(&self.done)
+            .map(|(&o, &d)| {
+                if d == 0 {
+                    0.0
+                } else {
+                    f64::from(o) / f64::from(d)
+                }
+            })
+            .collect();
+        Tally {
+            validation: Validation { success },
+            targets: self.done.iter().copied().min().unwrap_or(0),
+            successes: self.ok.clone(),
+        }
+    }
+}
+
+/// Where the workers of one candidate stand: outcomes by episode index, and the count
+/// over the longest run of them from the first.
+struct Progress {
+    outcome: Vec<Option<bool>>,
+    counted: usize,
+    count: Count,
+    stopped: bool,
+}
+
+/// A worker's state maker and episode player, shared by the workers of a candidate.
+type MakeWorker<'a, W> = &'a (dyn Fn() -> Result<W, PpoError> + Sync);
+type PlayEpisode<'a, W> = &'a (dyn Fn(&mut W, usize, u32) -> bool + Sync);
+
+/// Runs one candidate's validation episodes, episode `j` being target `j / scenes` of
+/// scene `j % scenes` (target `i` of every scene before target `i + 1`), on `threads`
+/// workers that each take the next episode not yet taken. Outcomes are counted in
+/// episode order, and the count stops at the first episode after which its successes,
+/// with every episode left counted as a success, could no longer give a (total, lowest
+/// scene) pair above `beat`. So the count does not depend on the threads or their
+/// timing; a worker may have run up to `threads - 1` episodes past the stop in vain.
+///
+/// `worker` makes one worker's state (its controller and environments), `run` plays
+/// episode (scene, target) with it and says whether it succeeded.
+fn count_episodes<W>(
+    scenes: usize,
+    episodes: u32,
+    threads: usize,
+    beat: Option<(u32, u32)>,
+    worker: MakeWorker<'_, W>,
+    run: PlayEpisode<'_, W>,
+) -> Result<Count, PpoError> {
+    let total = scenes * episodes as usize;
+    let next = AtomicUsize::new(0);
+    let failed = || PpoError::ThreadFailed { task: "validation" };
+    let progress = Mutex::new(Progress {
+        outcome: vec![None; total],
+        counted: 0,
+        count: Count {
+            ok: vec![0; scenes],
+            done: vec![0; scenes],
+        },
+        stopped: false,
+    });
+    let work = || -> Result<(), PpoError> {
+        let mut state = None;
+        loop {
+            if progress.lock().map_err(|_| failed())?.stopped {
+                return Ok(());
+            }
+            let j = next.fetch_add(1, Ordering::Relaxed);
+            if j >= total {
+                return Ok(());
+            }
+            let w = match &mut state {
+                Some(w) => w,
+                None => state.insert(worker()?),
+            };
+            let success = run(w, j % scenes, (j / scenes) as u32);
+            let mut p = progress.lock().map_err(|_| failed())?;
+            p.outcome[j] = Some(success);
+            while !p.stopped && p.counted < total {
+                let Some(s) = p.outcome[p.counted] else { break };
+                let k = p.counted % scenes;
+                p.count.ok[k] += u32::from(s);
+                p.count.done[k] += 1;
+                p.counted += 1;
+                if beat.is_some_and(|b| !can_beat(&p.count.ok, &p.count.done, episodes, b)) {
+                    p.stopped = true;
+                }
+            }
+        }
+    };
+    let threads = threads.clamp(1, total.max(1));
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (1..threads).map(|_| s.spawn(work)).collect();
+        let mine = work();
+        for h in handles {
+            h.join().unwrap_or_else(|_| Err(failed()))?;
+        }
+        mine
+    })?;
+    Ok(progress.into_inner().map_err(|_| failed())?.count)
+}
+
+/// A validation worker: a controller for the policy and an environment per scene.
+struct Validator {
+    ctrl: PpoController,
+    envs: Vec<Env>,
+}
+
+impl Validator {
+    fn new(policy: Policy, scenes: &[Arc<Scenario>]) -> Result<Validator, PpoError> {
+        let envs = scenes
+            .iter()
+            .map(|s| {
+                Env::new(
+                    Task::sample(Arc::clone(s), VALIDATION_SEED),
+                    SimConfig::default(),
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Validator {
+            ctrl: PpoController::new(policy)?,
+            envs,
+        })
+    }
+
+    fn run(&mut self, scenes: &[Arc<Scenario>], k: usize, target: u32) -> bool {
+        let task = Task::sample(Arc::clone(&scenes[k]), VALIDATION_SEED + u64::from(target));
+        run_task(
+            &mut self.envs[k],
+            &mut self.ctrl as &mut dyn Controller,
+            task,
+            None,
+            RunOptions::default(),
+        )
+        .outcome
+        .is_success()
+    }
+}
+
+/// Runs `policy` on the validation targets on one thread, stopped against `beat` as
+/// [`count_episodes`] says.
 fn validate_against(
     policy: Policy,
     scenes: &[Arc<Scenario>],
     episodes: u32,
     beat: Option<(u32, u32)>,
 ) -> Result<Tally, PpoError> {
-    let mut ctrl = PpoController::new(policy)?;
-    let mut envs = scenes
-        .iter()
-        .map(|s| {
-            Env::new(
-                Task::sample(Arc::clone(s), VALIDATION_SEED),
-                SimConfig::default(),
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut ok = vec![0u32; scenes.len()];
-    let mut done = vec![0u32; scenes.len()];
-    'targets: for i in 0..episodes {
-        for (k, s) in scenes.iter().enumerate() {
-            let task = Task::sample(Arc::clone(s), VALIDATION_SEED + u64::from(i));
-            let r = run_task(
-                &mut envs[k],
-                &mut ctrl as &mut dyn Controller,
-                task,
-                None,
-                RunOptions::default(),
-            );
-            ok[k] += u32::from(r.outcome.is_success());
-            done[k] += 1;
-            if beat.is_some_and(|b| !can_beat(&ok, &done, episodes, b)) {
-                break 'targets;
-            }
-        }
-    }
-    let targets = done.iter().copied().min().unwrap_or(0);
-    let success = ok
-        .iter()
-        .zip(&done)
-        .map(|(&o, &d)| {
-            if d == 0 {
-                0.0
-            } else {
-                f64::from(o) / f64::from(d)
-            }
-        })
-        .collect();
-    Ok(Tally {
-        validation: Validation { success },
-        targets,
-        successes: ok,
-    })
+    let cell = Mutex::new(Some(policy));
+    let worker = || {
+        let policy = cell.lock().ok().and_then(|mut p| p.take());
+        Validator::new(
+            policy.ok_or(PpoError::ThreadFailed { task: "validation" })?,
+            scenes,
+        )
+    };
+    let run = |v: &mut Validator, k: usize, i: u32| v.run(scenes, k, i);
+    Ok(count_episodes(scenes.len(), episodes, 1, beat, &worker, &run)?.tally())
 }
 
 /// One candidate's result.
@@ -149,16 +263,45 @@ pub struct Candidate {
     /// Validation targets it ran per scene: all of them, or fewer where it was stopped
     /// because it could no longer be chosen.
     pub targets: u32,
-    successes: Vec<u32>,
 }
 
-impl Candidate {
-    /// The choice's key: total successes, the lowest scene's successes, steps.
-    fn key(&self) -> (u32, u32, u64) {
-        let total = self.successes.iter().sum();
-        let lowest = self.successes.iter().copied().min().unwrap_or(0);
-        (total, lowest, self.steps)
+/// The choice's key: total successes, the lowest scene's successes, steps.
+fn key(successes: &[u32], steps: u64) -> (u32, u32, u64) {
+    let total = successes.iter().sum();
+    let lowest = successes.iter().copied().min().unwrap_or(0);
+    (total, lowest, steps)
+}
+
+/// The choice over candidates `0..steps.len()` (their training steps given), each
+/// validated by [`count_episodes`] with `worker(c)` and `run`: newest first, one
+/// candidate at a time on all `threads`, each against the best complete candidate
+/// before it. Returns every candidate's count and the index of the best.
+fn choose<W>(
+    steps: &[u64],
+    scenes: usize,
+    episodes: u32,
+    threads: usize,
+    worker: &(dyn Fn(usize) -> Result<W, PpoError> + Sync),
+    run: PlayEpisode<'_, W>,
+) -> Result<(Vec<Count>, usize), PpoError> {
+    let mut found: Vec<Option<Count>> = vec![None; steps.len()];
+    let mut best: Option<(usize, (u32, u32, u64))> = None;
+    for c in (0..steps.len()).rev() {
+        let beat = best.map(|(_, (total, lowest, _))| (total, lowest));
+        let count = count_episodes(scenes, episodes, threads, beat, &|| worker(c), run)?;
+        let complete = count.done.iter().all(|&d| d == episodes);
+        let k = key(&count.ok, steps[c]);
+        if complete && best.is_none_or(|(_, b)| k > b) {
+            best = Some((c, k));
+        }
+        found[c] = Some(count);
     }
+    let counts: Vec<Count> = found.into_iter().flatten().collect();
+    let (best, _) = best.ok_or_else(|| PpoError::Config {
+        field: "validation".into(),
+        problem: "no candidate completed its validation".into(),
+    })?;
+    Ok((counts, best))
 }
 
 /// Validates the checkpoints in `paths` and returns them (in input order) with the index
@@ -166,12 +309,13 @@ impl Candidate {
 /// (the highest mean success), then the most in its lowest scene, then the later
 /// checkpoint.
 ///
-/// Candidates are validated newest first, `threads` at a time. Each wave runs against
-/// the best complete candidate of the waves before it: a candidate is stopped once even
-/// success on every target it has left would not lift it above that one (ties go to the
-/// later checkpoint, which that one is). Stopping never changes the choice, only the
-/// work: the same checkpoint is chosen as by validating every candidate in full, and the
-/// same thread count stops the same candidates at the same targets.
+/// Candidates are validated newest first, one at a time with its episodes spread over
+/// `threads` workers. Each runs against the best complete candidate before it: it is
+/// stopped once even success on every target it has left would not lift it above that
+/// one (ties go to the later checkpoint, which that one is). Stopping never changes the
+/// choice, only the work: the same checkpoint is chosen as by validating every
+/// candidate in full, and every thread count stops the same candidates at the same
+/// targets, so the record is the same too.
 pub fn select(
     paths: &[PathBuf],
     scenes: &[Arc<Scenario>],
@@ -184,63 +328,30 @@ pub fn select(
             problem: "no checkpoint to select from".into(),
         });
     }
-    let mut found: Vec<Option<Candidate>> = vec![None; paths.len()];
-    let mut best: Option<usize> = None;
-    let newest_first: Vec<usize> = (0..paths.len()).rev().collect();
-    for wave in newest_first.chunks(threads.max(1)) {
-        let beat = best.and_then(|b| found[b].as_ref()).map(|c| {
-            let (total, lowest, _) = c.key();
-            (total, lowest)
-        });
-        let results: Vec<Result<Candidate, PpoError>> = std::thread::scope(|s| {
-            let handles: Vec<_> = wave[1..]
-                .iter()
-                .map(|&i| s.spawn(move || candidate(&paths[i], scenes, episodes, beat)))
-                .collect();
-            let mut out = vec![candidate(&paths[wave[0]], scenes, episodes, beat)];
-            out.extend(handles.into_iter().map(|h| {
-                h.join()
-                    .unwrap_or(Err(PpoError::ThreadFailed { task: "validation" }))
-            }));
-            out
-        });
-        for (&i, r) in wave.iter().zip(results) {
-            let c = r?;
-            let complete = c.targets == episodes;
-            let better = best
-                .and_then(|b| found[b].as_ref())
-                .is_none_or(|b| c.key() > b.key());
-            if complete && better {
-                best = Some(i);
+    let steps = paths
+        .iter()
+        .map(|p| Ok(Checkpoint::load(p)?.meta.progress.steps_done))
+        .collect::<Result<Vec<u64>, PpoError>>()?;
+    let worker = |c: usize| {
+        let policy = Policy::from_checkpoint(Checkpoint::load(&paths[c])?)?;
+        Validator::new(policy, scenes)
+    };
+    let run = |v: &mut Validator, k: usize, i: u32| v.run(scenes, k, i);
+    let (counts, best) = choose(&steps, scenes.len(), episodes, threads, &worker, &run)?;
+    let cands = counts
+        .iter()
+        .zip(paths.iter().zip(&steps))
+        .map(|(count, (path, &steps))| {
+            let t = count.tally();
+            Candidate {
+                path: path.clone(),
+                steps,
+                validation: t.validation,
+                targets: t.targets,
             }
-            found[i] = Some(c);
-        }
-    }
-    let cands: Vec<Candidate> = found.into_iter().flatten().collect();
-    let best = best.ok_or_else(|| PpoError::Config {
-        field: "validation".into(),
-        problem: "no candidate completed its validation".into(),
-    })?;
+        })
+        .collect();
     Ok((cands, best))
-}
-
-fn candidate(
-    path: &Path,
-    scenes: &[Arc<Scenario>],
-    episodes: u32,
-    beat: Option<(u32, u32)>,
-) -> Result<Candidate, PpoError> {
-    let ckpt = Checkpoint::load(path)?;
-    let steps = ckpt.meta.progress.steps_done;
-    let policy = Policy::from_checkpoint(ckpt)?;
-    let t = validate_against(policy, scenes, episodes, beat)?;
-    Ok(Candidate {
-        path: path.to_path_buf(),
-        steps,
-        validation: t.validation,
-        targets: t.targets,
-        successes: t.successes,
-    })
 }
 
 /// One checkpoint's validation in the model selection.
@@ -361,6 +472,59 @@ mod tests {
             }
         }
         assert!(cases > 1000);
+    }
+
+    /// Random outcome tables: the stopped, parallel choice is the choice over full
+    /// validations, and every thread count gives the same counts.
+    #[test]
+    fn the_choice_and_counts_are_those_of_full_validation_on_any_thread_count() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut stopped = 0;
+        for case in 0..200 {
+            let (n, scenes, episodes) = (1 + case % 6, 1 + case % 3, 1 + (case % 5) as u32);
+            // Outcome of candidate c on (scene k, target i); success rates rise with c.
+            let table: Vec<Vec<bool>> = (0..n)
+                .map(|c| {
+                    (0..scenes * episodes as usize)
+                        .map(|_| next() % (n as u64 + 1) <= c as u64)
+                        .collect()
+                })
+                .collect();
+            let steps: Vec<u64> = (0..n as u64).map(|c| 100 * (c + 1)).collect();
+            let full = (0..n)
+                .max_by_key(|&c| {
+                    let mut ok = vec![0u32; scenes];
+                    for (j, &s) in table[c].iter().enumerate() {
+                        ok[j % scenes] += u32::from(s);
+                    }
+                    key(&ok, steps[c])
+                })
+                .unwrap();
+            let run = |c: &mut usize, k: usize, i: u32| table[*c][i as usize * scenes + k];
+            let mut first = None;
+            for threads in 1..=4 {
+                let (counts, best) =
+                    choose(&steps, scenes, episodes, threads, &|c| Ok(c), &run).unwrap();
+                assert_eq!(best, full, "case {case}, {threads} threads");
+                match &first {
+                    None => first = Some(counts),
+                    Some(f) => assert_eq!(&counts, f, "case {case}, {threads} threads"),
+                }
+            }
+            let counts = first.unwrap();
+            stopped += counts
+                .iter()
+                .filter(|c| c.done.iter().any(|&d| d < episodes))
+                .count();
+        }
+        // The tables do stop candidates, so the stopping is exercised.
+        assert!(stopped > 50, "{stopped}");
     }
 
     #[test]

@@ -103,6 +103,10 @@ pub struct RunRecord {
     pub steps_this_run: u64,
     /// Wall time of the training loop (s).
     pub wall_s: f64,
+    /// Wall time from the start of the training loop to the model written: the loop, the
+    /// last checkpoint and the model selection (s; absent in runs that did not record it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub total_wall_s: Option<f64>,
     /// Environment steps per second, network included.
     pub train_steps_per_s: f64,
     /// Time collecting rollouts (s).
@@ -404,6 +408,7 @@ pub fn train(
         resumed_from: opts.resume.as_ref().map(|p| p.display().to_string()),
         steps_this_run: steps,
         wall_s,
+        total_wall_s: Some(t0.elapsed().as_secs_f64()),
         train_steps_per_s: steps as f64 / wall_s.max(1e-9),
         rollout_s: time.rollout_s,
         rollout_env_s: time.env_s,

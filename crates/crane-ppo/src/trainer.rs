@@ -157,29 +157,58 @@ impl Buffer {
     }
 }
 
-/// Runs one chunk of environments for one step: actions in, observations out; ended
-/// episodes are reset (the final observation goes to `final_obs`).
-#[allow(clippy::too_many_arguments)]
-fn step_chunk<E: PpoEnv>(
-    slots: &mut [Slot<E>],
-    actions: &[f32],
-    obs: &mut [f32],
-    final_obs: &mut [f32],
-    out: &mut [SlotOut],
-    obs_dim: usize,
-    act_dim: usize,
+/// The sampling side of the policy shared by the rollout's workers: the Gaussian's
+/// standard deviation per action component.
+struct Sampler {
+    log_std: Vec<f64>,
+    std: Vec<f64>,
+    half_log_2pi: f64,
     stage: u32,
-) {
-    for (i, slot) in slots.iter_mut().enumerate() {
-        let a = &actions[i * act_dim..(i + 1) * act_dim];
-        let o = &mut obs[i * obs_dim..(i + 1) * obs_dim];
-        let step = slot.env.step(a, o);
-        slot.actions.extend_from_slice(a);
+}
+
+/// One environment's part of one rollout step: its normalised observation in, its action,
+/// log-probability and value, and its next raw observation out.
+struct EnvJob<'a, E> {
+    slot: &'a mut Slot<E>,
+    noise: &'a mut ChaCha8Rng,
+    obs_n: &'a [f32],
+    action: &'a mut [f32],
+    logp: &'a mut f32,
+    value: &'a mut f32,
+    obs_raw: &'a mut [f32],
+    final_obs: &'a mut [f32],
+    out: &'a mut SlotOut,
+}
+
+impl<E: PpoEnv> EnvJob<'_, E> {
+    /// Samples the action from the policy `net` and the environment's noise stream, steps
+    /// the environment with it (clamped to [-1, 1]), and resets the environment when the
+    /// step ended its episode (the final observation goes to `final_obs`). Returns the
+    /// seconds spent stepping and resetting.
+    fn run(self, net: &mut FastNet, p: &Sampler, mean: &mut [f32], env_action: &mut [f32]) -> f64 {
+        net.mean(self.obs_n, mean);
+        *self.value = net.value(self.obs_n);
+        let mut lp = 0.0;
+        for k in 0..mean.len() {
+            let z = normal(self.noise);
+            let u = f64::from(mean[k]) + p.std[k] * z;
+            let u32_ = u as f32;
+            let zz = (f64::from(u32_) - f64::from(mean[k])) / p.std[k];
+            lp += -0.5 * zz * zz - p.log_std[k] - p.half_log_2pi;
+            self.action[k] = u32_;
+            env_action[k] = u32_.clamp(-1.0, 1.0);
+        }
+        *self.logp = lp as f32;
+        let t0 = Instant::now();
+        let slot = self.slot;
+        let o = self.obs_raw;
+        let step = slot.env.step(env_action, o);
+        slot.actions.extend_from_slice(env_action);
         slot.ep_return += f64::from(step.reward);
         slot.ep_len += 1;
         let mut finished = None;
         if step.ended() {
-            final_obs[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(o);
+            self.final_obs.copy_from_slice(o);
             finished = Some(EpisodeStats {
                 ret: slot.ep_return,
                 len: slot.ep_len,
@@ -190,10 +219,59 @@ fn step_chunk<E: PpoEnv>(
             let seed = slot.seeds.random::<u64>();
             slot.env.reset(seed, o);
             slot.reset_seed = seed;
-            slot.reset_stage = Some(stage);
+            slot.reset_stage = Some(p.stage);
             slot.actions.clear();
         }
-        out[i] = SlotOut { step, finished };
+        *self.out = SlotOut { step, finished };
+        t0.elapsed().as_secs_f64()
+    }
+}
+
+/// Runs `jobs` on `threads` workers, each taking the next job left, so an environment
+/// that is slow this step (a reset, many contacts) does not hold the others' worker
+/// idle. Each job touches only its own environment and noise stream, so the results do
+/// not depend on which worker ran it. Returns the wall time of the step split by the
+/// first worker's own share of stepping against sampling.
+fn run_jobs<E: PpoEnv>(
+    jobs: Vec<EnvJob<'_, E>>,
+    net: &FastNet,
+    p: &Sampler,
+    threads: usize,
+) -> f64 {
+    let act_dim = p.std.len();
+    let t0 = Instant::now();
+    let queue = std::sync::Mutex::new(jobs.into_iter());
+    let work = || {
+        let mut net = net.clone();
+        let (mut mean, mut act) = (vec![0.0f32; act_dim], vec![0.0f32; act_dim]);
+        let (mut env_s, start) = (0.0, Instant::now());
+        loop {
+            let job = queue.lock().ok().and_then(|mut q| q.next());
+            let Some(job) = job else { break };
+            env_s += job.run(&mut net, p, &mut mean, &mut act);
+        }
+        (env_s, start.elapsed().as_secs_f64())
+    };
+    let (env_s, busy_s) = if threads <= 1 {
+        work()
+    } else {
+        std::thread::scope(|s| {
+            let handles: Vec<_> = (1..threads).map(|_| s.spawn(work)).collect();
+            let mine = work();
+            for h in handles {
+                // A worker that panicked re-raises here: the rollout cannot go on.
+                if let Err(e) = h.join() {
+                    std::panic::resume_unwind(e);
+                }
+            }
+            mine
+        })
+    };
+    let wall = t0.elapsed().as_secs_f64();
+    if busy_s > 0.0 {
+        wall * env_s / busy_s
+    } else {
+        0.0
     }
 }
 
@@ -677,41 +755,50 @@ impl<E: PpoEnv> Trainer<E> {
         // The rollout's forward passes run on a plain copy of the weights.
         let mut net = FastNet::new(&self.model);
         let log_std: Vec<f64> = net.log_std.iter().map(|&l| f64::from(l)).collect();
-        let std: Vec<f64> = log_std.iter().map(|l| l.exp()).collect();
-        let half_log_2pi = 0.5 * std::f64::consts::TAU.ln();
-        let mut env_actions = vec![0.0f32; n * a];
-        let mut mean = vec![0.0f32; n * a];
-        let mut value = vec![0.0f32; n];
+        let sampler = Sampler {
+            std: log_std.iter().map(|l| l.exp()).collect(),
+            log_std,
+            half_log_2pi: 0.5 * std::f64::consts::TAU.ln(),
+            stage: self.progress.stage,
+        };
         let mut raw_rewards = vec![0.0f32; n];
         let mut ended = vec![false; n];
         let mut finished = Vec::new();
-        let chunk = n.div_ceil(self.cfg.threads.min(n));
+        let threads = self.cfg.threads.min(n);
         for t in 0..steps {
             let base = t * n;
-            for e in 0..n {
-                let o = &self.obs_n[e * d..(e + 1) * d];
-                net.mean(o, &mut mean[e * a..(e + 1) * a]);
-                value[e] = net.value(o);
-            }
             self.buf.obs[base * d..(base + n) * d].copy_from_slice(&self.obs_n);
-            for e in 0..n {
-                let i = base + e;
-                let mut lp = 0.0;
-                for k in 0..a {
-                    let z = normal(&mut self.noise[e]);
-                    let u = f64::from(mean[e * a + k]) + std[k] * z;
-                    let u32_ = u as f32;
-                    let zz = (f64::from(u32_) - f64::from(mean[e * a + k])) / std[k];
-                    lp += -0.5 * zz * zz - log_std[k] - half_log_2pi;
-                    self.buf.actions[i * a + k] = u32_;
-                    env_actions[e * a + k] = u32_.clamp(-1.0, 1.0);
-                }
-                self.buf.logp[i] = lp as f32;
-                self.buf.values[i] = value[e];
-            }
-            let te = Instant::now();
-            self.step_all(&env_actions, chunk);
-            self.env_s += te.elapsed().as_secs_f64();
+            let jobs: Vec<EnvJob<'_, E>> = self
+                .slots
+                .iter_mut()
+                .zip(self.noise.iter_mut())
+                .zip(self.obs_n.chunks(d))
+                .zip(self.buf.actions[base * a..(base + n) * a].chunks_mut(a))
+                .zip(self.buf.logp[base..base + n].iter_mut())
+                .zip(self.buf.values[base..base + n].iter_mut())
+                .zip(self.obs_raw.chunks_mut(d))
+                .zip(self.final_obs.chunks_mut(d))
+                .zip(self.outs.iter_mut())
+                .map(
+                    |(
+                        (((((((slot, noise), obs_n), action), logp), value), obs_raw), final_obs),
+                        out,
+                    )| {
+                        EnvJob {
+                            slot,
+                            noise,
+                            obs_n,
+                            action,
+                            logp,
+                            value,
+                            obs_raw,
+                            final_obs,
+                            out,
+                        }
+                    },
+                )
+                .collect();
+            self.env_s += run_jobs(jobs, &net, &sampler, threads);
             if self.obs_raw.iter().any(|x| !x.is_finite()) {
                 return Err(PpoError::NonFinite {
                     what: "observation",
@@ -779,44 +866,6 @@ impl<E: PpoEnv> Trainer<E> {
             &mut self.buf.returns,
         );
         Ok(finished)
-    }
-
-    fn step_all(&mut self, actions: &[f32], chunk: usize) {
-        let (d, a) = (self.obs_dim, self.act_dim);
-        let stage = self.progress.stage;
-        if chunk >= self.slots.len() {
-            step_chunk(
-                &mut self.slots,
-                actions,
-                &mut self.obs_raw,
-                &mut self.final_obs,
-                &mut self.outs,
-                d,
-                a,
-                stage,
-            );
-            return;
-        }
-        let parts = self
-            .slots
-            .chunks_mut(chunk)
-            .zip(actions.chunks(chunk * a))
-            .zip(self.obs_raw.chunks_mut(chunk * d))
-            .zip(self.final_obs.chunks_mut(chunk * d))
-            .zip(self.outs.chunks_mut(chunk));
-        std::thread::scope(|s| {
-            let mut first = None;
-            for ((((slots, act), obs), fin), out) in parts {
-                if first.is_none() {
-                    first = Some((slots, act, obs, fin, out));
-                } else {
-                    s.spawn(move || step_chunk(slots, act, obs, fin, out, d, a, stage));
-                }
-            }
-            if let Some((slots, act, obs, fin, out)) = first {
-                step_chunk(slots, act, obs, fin, out, d, a, stage);
-            }
-        });
     }
 
     fn update(&mut self, lr: f64) -> Result<UpdateStats, PpoError> {
