@@ -118,12 +118,13 @@ fn five_episodes_write_tidy_csv_and_plots() {
     for r in &rows {
         assert_eq!(r[0], "unloading_fence");
         assert!(outcomes.contains(&r[col(&h, "outcome")].as_str()), "{r:?}");
-        // The default criterion is the placement; `reached` is the paper's.
+        // The default criterion is the set-down; `reached` is the paper's.
         let success = &r[col(&h, "success")];
-        assert_eq!(success, &r[col(&h, "placed")], "{r:?}");
+        assert_eq!(success, &r[col(&h, "set_down")], "{r:?}");
         let reached = r[col(&h, "reached")] == "1";
         assert_eq!(reached, r[col(&h, "outcome")] == "reached", "{r:?}");
-        assert!(r[col(&h, "placed")] == "0" || reached, "{r:?}");
+        assert!(r[col(&h, "set_down")] == "0" || reached, "{r:?}");
+        assert_eq!(r[col(&h, "placed")], "0", "no placement window: {r:?}");
         for name in [
             "time_s",
             "path_m",

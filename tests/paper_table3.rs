@@ -70,7 +70,7 @@ impl Table {
 struct Recomputed {
     episodes: usize,
     rate: f64,
-    placement: f64,
+    set_down: f64,
     time_median: Option<f64>,
     swing_median: Option<f64>,
 }
@@ -104,9 +104,9 @@ fn recompute(episodes: &Table, planners: &[String], task: &str) -> Option<Recomp
         .iter()
         .filter(|r| episodes.cell(r, "success") == "1")
         .collect();
-    let placed = mine
+    let set_down = mine
         .iter()
-        .filter(|r| episodes.cell(r, "placed") == "1")
+        .filter(|r| episodes.cell(r, "set_down") == "1")
         .count();
     let values = |name: &str| -> Vec<f64> {
         ok.iter()
@@ -116,7 +116,7 @@ fn recompute(episodes: &Table, planners: &[String], task: &str) -> Option<Recomp
     Some(Recomputed {
         episodes: mine.len(),
         rate: ok.len() as f64 / mine.len() as f64,
-        placement: placed as f64 / mine.len() as f64,
+        set_down: set_down as f64 / mine.len() as f64,
         time_median: median(values("time_s")),
         swing_median: median(values("max_swing_deg")),
     })
@@ -191,7 +191,7 @@ fn check_against_episodes(
             .collect();
         let rates: Vec<f64> = runs.iter().map(|r| r.rate).collect();
         let mean = rates.iter().sum::<f64>() / rates.len() as f64;
-        let placement = runs.iter().map(|r| r.placement).sum::<f64>() / runs.len() as f64;
+        let set_down = runs.iter().map(|r| r.set_down).sum::<f64>() / runs.len() as f64;
         let mut expect = |column: &str, ok: bool, want: String| {
             if !ok {
                 problems.push(format!(
@@ -224,9 +224,9 @@ fn check_against_episodes(
             format!("{q:.4}"),
         );
         expect(
-            "placement_rate",
-            cell("placement_rate") == format!("{placement:.4}"),
-            format!("{placement:.4}"),
+            "set_down_rate",
+            cell("set_down_rate") == format!("{set_down:.4}"),
+            format!("{set_down:.4}"),
         );
         let lo = rates.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = rates.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -406,7 +406,7 @@ fn the_table_has_every_planner_and_task_and_agrees_with_its_episodes() {
             "seed",
             "episodes",
             "success_rate",
-            "placement_rate"
+            "set_down_rate"
         ]
     );
     let ppo = PLANNERS.iter().filter(|p| p.starts_with("ppo-"));
@@ -481,7 +481,7 @@ fn the_committed_table_agrees_with_its_episodes() {
 /// reaches 3, seed 1 reaches 2, seed 2 all 4 (times 10-13 s).
 fn small_run() -> (Table, Table, Table, String) {
     let mut episodes =
-        String::from("scenario,planner,episode,success,placed,time_s,max_swing_deg\n");
+        String::from("scenario,planner,episode,success,set_down,time_s,max_swing_deg\n");
     for (planner, reached) in [("ppo-m-s0", 3), ("ppo-m-s1", 2), ("ppo-m-s2", 4)] {
         for e in 0..4 {
             let ok = u8::from(e < reached);
@@ -494,11 +494,11 @@ fn small_run() -> (Table, Table, Table, String) {
     }
     let table = "planner,protocol,task,seeds,episodes,success_rate,success_rate_iqm,\
                  success_ci_low,success_ci_high,success_rate_min,success_rate_max,\
-                 placement_rate,placement_ci_low,placement_ci_high,time_s_median,\
+                 set_down_rate,set_down_ci_low,set_down_ci_high,time_s_median,\
                  max_swing_deg_median,paper_success_rate\n\
                  ppo-m,paper,loading_fence,3,4,0.7500,0.7500,0.5000,1.0000,0.50,1.00,\
                  0.0000,0.0000,0.0000,11.00,2.250,\n";
-    let seeds = "planner,protocol,task,seed,episodes,success_rate,placement_rate\n\
+    let seeds = "planner,protocol,task,seed,episodes,success_rate,set_down_rate\n\
                  ppo-m,paper,loading_fence,0,4,0.75,0.00\n\
                  ppo-m,paper,loading_fence,1,4,0.50,0.00\n\
                  ppo-m,paper,loading_fence,2,4,1.00,0.00\n";

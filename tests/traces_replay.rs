@@ -89,6 +89,7 @@ fn traces_hold_every_control_step_and_agree_with_the_episode_table() {
         .flat_map(|p| ["0", "1"].map(|e| (p.to_string(), e.to_string())))
         .collect();
     assert_eq!(keys, want);
+    let mut rested = 0;
     for ix in &index {
         let ep = eps
             .iter()
@@ -102,6 +103,7 @@ fn traces_hold_every_control_step_and_agree_with_the_episode_table() {
             "target_y_m",
             "reached",
             "placed",
+            "set_down",
         ] {
             assert_eq!(ix[k], ep[k], "{k}");
         }
@@ -156,7 +158,9 @@ fn traces_hold_every_control_step_and_agree_with_the_episode_table() {
             assert!(sw + 1e-3 >= sx.abs().max(sy.abs()), "{sw} {sx} {sy}");
         }
         let last = trace.last().expect("rows");
-        let max_swing = trace.iter().map(|r| f(r, "swing_deg")).fold(0.0, f64::max);
+        // The largest swing is the lift's, up to the first reach (a slack rope after the
+        // touchdown has no swing to speak of).
+        let max_swing = lift.iter().map(|r| f(r, "swing_deg")).fold(0.0, f64::max);
         assert!(max_swing <= f(ep, "max_swing_deg") + 1e-3);
         if ep["outcome"] == "collision" {
             assert_eq!(last["event"], "collision");
@@ -189,13 +193,26 @@ fn traces_hold_every_control_step_and_agree_with_the_episode_table() {
             assert!(trace.iter().any(|r| r["event"] == "reached"));
             assert_eq!(
                 last["event"],
-                if ep["placed"] == "1" {
-                    "placed"
+                if ep["set_down"] == "1" {
+                    "set_down"
                 } else {
-                    "not_placed"
+                    "not_set_down"
                 }
             );
             assert!(ix["contact_x_m"].is_empty());
+            if ep["set_down"] == "1" {
+                // At rest at the end: the support carries the load (the sling pulls
+                // under a tenth of its weight) and it has stood still for the last
+                // second (10 control steps).
+                assert!(f(last, "sling_tension") < 0.1, "{last:?}");
+                let before = &trace[trace.len() - 11];
+                let moved = ["x", "y", "z"].map(|a| {
+                    f(last, &format!("payload_{a}_m")) - f(before, &format!("payload_{a}_m"))
+                });
+                let speed = moved.iter().map(|d| d * d).sum::<f64>().sqrt() / 1.0;
+                assert!(speed < 0.1, "{speed} m/s over the last second");
+                rested += 1;
+            }
             assert!((f(last, "distance_m") - f(ep, "final_error_m")).abs() < 1e-4);
             let plan = rows(&out.join("traces").join(&ix["plan_file"]));
             assert!(plan.len() >= 2, "rrt-mpc's waypoints");
@@ -210,6 +227,7 @@ fn traces_hold_every_control_step_and_agree_with_the_episode_table() {
             }
         }
     }
+    assert!(rested >= 1, "no traced episode was set down");
     let scene: serde_json::Value = serde_json::from_slice(
         &std::fs::read(out.join("traces/unloading_fence/scene.json")).expect("scene.json"),
     )

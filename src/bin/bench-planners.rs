@@ -148,11 +148,13 @@ struct Args {
     #[arg(long)]
     no_plots: bool,
     /// What counts as a success in the printed table, the success plot, `success_rate`
-    /// and the time and swing medians: `place` (reached, then within the scenario's
-    /// `[success]` placement limits at the end of its placement window) or `reach` (the
-    /// paper's: the payload centre within the reach tolerance once). episodes.csv and
-    /// summary.csv give both rates either way.
-    #[arg(long, default_value = "place", value_parser = parse_criterion)]
+    /// and the time and swing medians, and how the lift ends: `set-down` (reached, then
+    /// lowered onto its support and at rest there at the end of the set-down window,
+    /// the scenario's `[success]`), `place` (the hover ending: reached, then within the
+    /// placement limits at the end of the placement window) or `reach` (the paper's: the
+    /// payload centre within the reach tolerance once; the lift ends with a set-down).
+    /// episodes.csv and summary.csv give every rate the ending measures.
+    #[arg(long, default_value = "set-down", value_parser = parse_criterion)]
     success: Criterion,
     /// List the scenarios and planners, one line each, and exit.
     #[arg(long)]
@@ -282,12 +284,23 @@ fn print_table(summaries: &[Summary], criterion: Criterion) {
             Criterion::Place =>
                 "placed (reached, then within the placement limits at the end of the placement window)",
             Criterion::Reach => "reached (the payload centre within the reach tolerance once)",
+            Criterion::SetDown =>
+                "set down (reached, lowered onto the support, at rest there at the end of the set-down window)",
         }
     );
     println!("PPO models: the episodes of every training seed pooled (each seed's in summary.csv)");
     println!(
-        "{:<16} {:<18} {:>9} {:>15} {:>9} {:>11} {:>9} {:>9}",
-        "scenario", "planner", "success", "95% CI", "time_s", "swing_deg", "plan_ms", "act_us"
+        "{:<16} {:<18} {:>9} {:>15} {:>9} {:>11} {:>9} {:>9} {:>9} {:>9}",
+        "scenario",
+        "planner",
+        "success",
+        "95% CI",
+        "time_s",
+        "swing_deg",
+        "cycle_s",
+        "td_m_s",
+        "plan_ms",
+        "act_us"
     );
     for s in summaries {
         let or_dash = |x: f64, d: usize| {
@@ -298,7 +311,7 @@ fn print_table(summaries: &[Summary], criterion: Criterion) {
             }
         };
         println!(
-            "{:<16} {:<18} {:>4}/{:<4} {:>6.2}-{:<6.2} {:>9} {:>11} {:>9.2} {:>9.1}",
+            "{:<16} {:<18} {:>4}/{:<4} {:>6.2}-{:<6.2} {:>9} {:>11} {:>9} {:>9} {:>9.2} {:>9.1}",
             s.scenario,
             s.planner,
             s.successes,
@@ -307,6 +320,8 @@ fn print_table(summaries: &[Summary], criterion: Criterion) {
             s.success_ci_high,
             or_dash(s.time_s[0], 1),
             or_dash(s.max_swing_deg[0], 2),
+            or_dash(s.set_down_time_s_median, 1),
+            or_dash(s.touchdown_speed_median, 3),
             s.plan_ms_mean,
             s.act_us_mean
         );

@@ -465,7 +465,7 @@ fn write_run(
 pub const FAMILY_PREFIX: &str = "family:";
 
 /// Column names of `family_summary.csv`.
-pub const FAMILY_COLUMNS: [&str; 14] = [
+pub const FAMILY_COLUMNS: [&str; 15] = [
     "family",
     "planner",
     "scenes",
@@ -473,6 +473,7 @@ pub const FAMILY_COLUMNS: [&str; 14] = [
     "success_rate",
     "success_ci_low",
     "success_ci_high",
+    "set_down_rate",
     "placement_rate",
     "reach_rate",
     "scene_rate_min",
@@ -566,6 +567,7 @@ fn family_csv(
             crate::output::num(t.success_rate, 4),
             crate::output::num(t.success_ci_low, 4),
             crate::output::num(t.success_ci_high, 4),
+            crate::output::num(t.set_down_rate[0], 4),
             crate::output::num(t.placement_rate[0], 4),
             crate::output::num(t.reach_rate[0], 4),
             crate::output::num(rates.first().copied().unwrap_or(f64::NAN), 2),

@@ -161,9 +161,47 @@ pub struct EpisodeRecord {
     /// the window (s; NaN when not placed).
     #[serde(with = "crane_core::cells::dp2")]
     pub place_time_s: f64,
-    /// Time to placement over the lower bound (NaN when not placed).
+    /// The task's placement time lower bound
+    /// (`crane_core::placement_time_lower_bound`, s).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub place_lb_s: f64,
+    /// Time to placement over its lower bound (NaN when not placed).
     #[serde(with = "crane_core::cells::dp3")]
     pub place_time_ratio: f64,
+    /// Speed of the payload's first touchdown on its support (m/s; NaN without one).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub touchdown_speed_m_s: f64,
+    /// Time of the first touchdown (s since the start; NaN without one).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub touchdown_time_s: f64,
+    /// The payload was set down: at rest on its support within the set-down limits at
+    /// the end of the set-down window (the scenario's `[success]`).
+    #[serde(with = "crane_core::cells::flag")]
+    pub set_down: bool,
+    /// Distance from the payload centre to its resting pose below the target at the end
+    /// of the set-down window (m; NaN without one).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub set_down_error_m: f64,
+    /// The crane operator's cycle: from the start to the load resting, the first time
+    /// from which it rested within the limits to the end of the window (s; NaN when not
+    /// set down).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub set_down_time_s: f64,
+    /// The task's set-down time lower bound (`crane_core::set_down_time_lower_bound`,
+    /// s).
+    #[serde(with = "crane_core::cells::dp2")]
+    pub set_down_lb_s: f64,
+    /// Set-down time over its lower bound (NaN when not set down).
+    #[serde(with = "crane_core::cells::dp3")]
+    pub set_down_time_ratio: f64,
+    /// The joint-limit trapezoid between the exact poses over start and target
+    /// (`crane_core::time_reference`, s): a reference, not a bound.
+    #[serde(with = "crane_core::cells::dp2")]
+    pub time_ref_s: f64,
+    /// The cycle (set-down time, or the time to target without a set-down ending) over
+    /// `time_ref_s` (NaN when it did not end so).
+    #[serde(with = "crane_core::cells::dp3")]
+    pub time_ref_ratio: f64,
     /// Steps up to the end or the first reach whose swing passed the plan's swing
     /// envelope; none (an empty cell) for planners whose plan assumes none.
     pub envelope_exceeded_steps: Option<u32>,
@@ -185,9 +223,12 @@ pub enum Criterion {
     /// The payload came within the reach tolerance of the target (the paper's criterion).
     Reach,
     /// The payload was placed (the scenario's `[success]`): reached, then within the
-    /// placement limits at the end of the placement window.
-    #[default]
+    /// placement limits at the end of the placement window (the hover ending).
     Place,
+    /// The payload was set down (the scenario's `[success]`): reached, lowered onto its
+    /// support, and at rest there at the end of the set-down window.
+    #[default]
+    SetDown,
 }
 
 impl Criterion {
@@ -196,6 +237,16 @@ impl Criterion {
         match self {
             Criterion::Reach => "reach",
             Criterion::Place => "place",
+            Criterion::SetDown => "set-down",
+        }
+    }
+
+    /// The ending the episodes run with under this criterion: the hover ending for the
+    /// placement, the set-down for the others (the reach is decided before the ending).
+    pub fn ending(self) -> crane_core::Ending {
+        match self {
+            Criterion::Place => crane_core::Ending::Hover,
+            Criterion::Reach | Criterion::SetDown => crane_core::Ending::SetDown,
         }
     }
 }
@@ -207,8 +258,9 @@ impl std::str::FromStr for Criterion {
         match s {
             "reach" => Ok(Criterion::Reach),
             "place" => Ok(Criterion::Place),
+            "set-down" => Ok(Criterion::SetDown),
             other => Err(format!(
-                "`{other}` is not a success criterion (reach, place)"
+                "`{other}` is not a success criterion (reach, place, set-down)"
             )),
         }
     }
@@ -220,17 +272,42 @@ impl EpisodeRecord {
         self.success
     }
 
-    /// Sets the task's transport-time lower bound and the time ratios over it.
-    pub fn set_time_bound(&mut self, time_lb_s: f64) {
+    /// Sets the task's set-down time lower bound and time reference, and the ratios over
+    /// them.
+    pub fn set_cycle_bounds(&mut self, set_down_lb_s: f64, time_ref_s: f64) {
+        self.set_down_lb_s = set_down_lb_s;
+        self.time_ref_s = time_ref_s;
+        self.set_down_time_ratio = if self.set_down && set_down_lb_s > 0.0 {
+            self.set_down_time_s / set_down_lb_s
+        } else {
+            f64::NAN
+        };
+        let cycle = if self.set_down {
+            self.set_down_time_s
+        } else if self.placed {
+            self.place_time_s
+        } else {
+            f64::NAN
+        };
+        self.time_ref_ratio = if time_ref_s > 0.0 {
+            cycle / time_ref_s
+        } else {
+            f64::NAN
+        };
+    }
+
+    /// Sets the task's transport-time (reach) and placement lower bounds and the time
+    /// ratios over them.
+    pub fn set_time_bound(&mut self, time_lb_s: f64, place_lb_s: f64) {
         self.time_lb_s = time_lb_s;
-        let ok = time_lb_s > 0.0;
-        self.time_ratio = if self.reached && ok {
+        self.place_lb_s = place_lb_s;
+        self.time_ratio = if self.reached && time_lb_s > 0.0 {
             self.metrics.time_s / time_lb_s
         } else {
             f64::NAN
         };
-        self.place_time_ratio = if self.placed && ok {
-            self.place_time_s / time_lb_s
+        self.place_time_ratio = if self.placed && place_lb_s > 0.0 {
+            self.place_time_s / place_lb_s
         } else {
             f64::NAN
         };
@@ -245,8 +322,23 @@ impl EpisodeRecord {
         criterion: Criterion,
     ) -> EpisodeRecord {
         let m = &s.metrics;
+        let hit = |with: &str, by: &str| match &s.impact {
+            Some(t) if t.outside_m > 0.0 => format!(
+                "{by} hit {with} at {:.2} m/s, {:.2} m outside the target region",
+                t.speed_m_s, t.outside_m
+            ),
+            Some(t) if t.below_top_m > crane_sim::SUPPORT_TOP_TOL_M => format!(
+                "{by} hit {with} at {:.2} m/s, {:.2} m below its top under the target",
+                t.speed_m_s, t.below_top_m
+            ),
+            Some(t) => format!(
+                "{by} hit {with} at {:.2} m/s, faster than the touchdown limit",
+                t.speed_m_s
+            ),
+            None => format!("{by} hit {with}"),
+        };
         let mut detail = match &s.outcome {
-            Outcome::Collision { with, by } => format!("{by} hit {with}"),
+            Outcome::Collision { with, by } => hit(with, by),
             Outcome::Reached => String::new(),
             Outcome::SwingLimit => format!(
                 "the swing reached {:.1} deg, past the scenario's limit (theta_thr)",
@@ -268,7 +360,7 @@ impl EpisodeRecord {
         {
             detail = match &p.ended_by {
                 Some(Outcome::Collision { with, by }) => {
-                    format!("after reaching: {by} hit {with}")
+                    format!("after reaching: {}", hit(with, by))
                 }
                 Some(o) => format!("after reaching: {o}"),
                 None => format!(
@@ -277,6 +369,26 @@ impl EpisodeRecord {
                 ),
             };
         }
+        let d = s.set_down.as_ref();
+        let set_down = d.is_some_and(|d| d.set_down);
+        if let Some(d) = d
+            && !d.set_down
+        {
+            detail = match (&d.ended_by, d.touchdown) {
+                (Some(Outcome::Collision { with, by }), _) => {
+                    format!("after reaching: {}", hit(with, by))
+                }
+                (Some(o), _) => format!("after reaching: {o}"),
+                (None, None) => "no touchdown within the set-down window".to_string(),
+                (None, Some(_)) => format!(
+                    "not at rest: {:.2} m from the resting pose, sling at {:.0} % of the weight, payload at {:.2} m/s after the settle window",
+                    d.error_m,
+                    100.0 * d.tension,
+                    d.payload_speed_m_s
+                ),
+            };
+        }
+        let touchdown = d.and_then(|d| d.touchdown);
         EpisodeRecord {
             scenario: ids.0.to_string(),
             planner: ids.1.to_string(),
@@ -287,6 +399,7 @@ impl EpisodeRecord {
             success: match criterion {
                 Criterion::Reach => reached,
                 Criterion::Place => placed,
+                Criterion::SetDown => set_down,
             },
             metrics: s.metrics,
             detail,
@@ -297,7 +410,17 @@ impl EpisodeRecord {
             settle_error_m: p.map_or(f64::NAN, |p| p.error_m),
             payload_speed_m_s: p.map_or(f64::NAN, |p| p.payload_speed_m_s),
             place_time_s: p.and_then(|p| p.time_s).unwrap_or(f64::NAN),
+            place_lb_s: f64::NAN,
             place_time_ratio: f64::NAN,
+            touchdown_speed_m_s: touchdown.map_or(f64::NAN, |t| t.speed_m_s),
+            touchdown_time_s: touchdown.map_or(f64::NAN, |t| t.time_s),
+            set_down,
+            set_down_error_m: d.map_or(f64::NAN, |d| d.error_m),
+            set_down_time_s: d.and_then(|d| d.time_s).unwrap_or(f64::NAN),
+            set_down_lb_s: f64::NAN,
+            set_down_time_ratio: f64::NAN,
+            time_ref_s: f64::NAN,
+            time_ref_ratio: f64::NAN,
             envelope_exceeded_steps: s.envelope_exceeded_steps,
             // Kept at f32 precision, as shards store them (crate::shard), so that merged
             // shards draw the plots of the whole run.
@@ -362,9 +485,25 @@ pub struct Summary {
     /// Share of the episodes that placed the payload, with its 95 % Wilson interval.
     #[serde(with = "crate::table::placement_rate")]
     pub placement_rate: [f64; 3],
-    /// Median over placed episodes of the time to placement over the lower bound.
+    /// Median over placed episodes of the time to placement over its lower bound.
     #[serde(with = "crane_core::cells::dp3")]
     pub place_time_ratio_median: f64,
+    /// Share of the episodes that set the payload down, with its 95 % Wilson interval.
+    #[serde(with = "crate::table::set_down_rate")]
+    pub set_down_rate: [f64; 3],
+    /// Median over set-down episodes of the crane operator's cycle (s).
+    #[serde(with = "crane_core::cells::dp3")]
+    pub set_down_time_s_median: f64,
+    /// Median over set-down episodes of the touchdown speed (m/s).
+    #[serde(with = "crane_core::cells::dp4")]
+    pub touchdown_speed_median: f64,
+    /// Median over set-down episodes of the set-down time over its lower bound.
+    #[serde(with = "crane_core::cells::dp3")]
+    pub set_down_time_ratio_median: f64,
+    /// Median over the episodes with a cycle (set down, or placed) of the cycle over
+    /// the time reference.
+    #[serde(with = "crane_core::cells::dp3")]
+    pub time_ref_ratio_median: f64,
     /// Of the episodes whose plan assumed a swing envelope, the share in which the swing
     /// left it at least once (NaN when no plan assumed one).
     #[serde(with = "crane_core::cells::dp4")]
@@ -412,6 +551,20 @@ fn rate(k: usize, n: u32) -> [f64; 3] {
     [r, lo, hi]
 }
 
+/// The median of `value` over the records that `keep` accepts (NaN over none).
+fn median_of(
+    records: &[&EpisodeRecord],
+    keep: impl Fn(&EpisodeRecord) -> bool,
+    value: impl Fn(&EpisodeRecord) -> f64,
+) -> f64 {
+    let xs: Vec<f64> = records
+        .iter()
+        .filter(|r| keep(r))
+        .map(|r| value(r))
+        .collect();
+    quartiles(&xs)[0]
+}
+
 fn mean(xs: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { 0.0 } else { s / n as f64 }
@@ -456,6 +609,19 @@ impl Summary {
                     .map(|r| r.place_time_ratio)
                     .collect::<Vec<_>>(),
             )[0],
+            set_down_rate: rate(records.iter().filter(|r| r.set_down).count(), episodes),
+            set_down_time_s_median: median_of(records, |r| r.set_down, |r| r.set_down_time_s),
+            touchdown_speed_median: median_of(records, |r| r.set_down, |r| r.touchdown_speed_m_s),
+            set_down_time_ratio_median: median_of(
+                records,
+                |r| r.set_down,
+                |r| r.set_down_time_ratio,
+            ),
+            time_ref_ratio_median: median_of(
+                records,
+                |r| r.time_ref_ratio.is_finite(),
+                |r| r.time_ref_ratio,
+            ),
             max_swing_deg: quartiles(&swings),
             plan_ms_mean: mean(records.iter().map(|r| r.metrics.plan_ms)),
             act_us_mean: mean(records.iter().map(|r| r.metrics.act_us_mean)),
@@ -551,7 +717,9 @@ mod tests {
              time_s,steps,path_m,max_swing_deg,rms_swing_deg,residual_swing_deg,\
              final_error_m,min_clearance_m,plan_ms,act_us_mean,act_us_max,fallbacks,detail,\
              time_lb_s,time_ratio,reached,placed,settle_error_m,payload_speed_m_s,\
-             place_time_s,place_time_ratio,envelope_exceeded_steps"
+             place_time_s,place_lb_s,place_time_ratio,touchdown_speed_m_s,touchdown_time_s,\
+             set_down,set_down_error_m,set_down_time_s,set_down_lb_s,set_down_time_ratio,\
+             time_ref_s,time_ref_ratio,envelope_exceeded_steps"
         );
         let summary = crate::table::columns::<Summary>().unwrap();
         assert_eq!(
@@ -560,7 +728,9 @@ mod tests {
              success_ci_high,time_s_median,time_s_q1,time_s_q3,max_swing_deg_median,\
              max_swing_deg_q1,max_swing_deg_q3,plan_ms_mean,act_us_mean,time_ratio_median,\
              reach_rate,reach_ci_low,reach_ci_high,placement_rate,placement_ci_low,\
-             placement_ci_high,place_time_ratio_median,envelope_exceeded_rate,\
+             placement_ci_high,place_time_ratio_median,set_down_rate,set_down_ci_low,\
+             set_down_ci_high,set_down_time_s_median,touchdown_speed_median,\
+             set_down_time_ratio_median,time_ref_ratio_median,envelope_exceeded_rate,\
              residual_swing_deg_median"
         );
     }
@@ -604,13 +774,45 @@ mod tests {
         );
         r.metrics.path_m = 12.345_67;
         r.envelope_exceeded_steps = Some(4);
-        r.set_time_bound(7.5);
+        r.set_time_bound(7.5, 9.25);
+        r.set_cycle_bounds(10.5, 12.75);
         let bytes = crate::output::episodes_csv(std::slice::from_ref(&r)).unwrap();
         let back: Vec<EpisodeRecord> = crate::table::read_table(&bytes).unwrap();
         assert_eq!(crate::output::episodes_csv(&back).unwrap(), bytes);
         assert_eq!(back[0].metrics.path_m, 12.3457);
         assert_eq!(back[0].detail, r.detail);
         assert_eq!(back[0].outcome, RecordOutcome::Error);
+    }
+
+    /// A landing on the support that was too fast, or off the target region, is a
+    /// collision whose detail says how fast and where.
+    #[test]
+    fn a_hard_landing_names_its_speed_and_place() {
+        let hit = |speed_m_s: f64, outside_m: f64| {
+            let mut s = EpisodeSummary::before_start(
+                Outcome::Collision {
+                    with: "bed".into(),
+                    by: "payload".into(),
+                },
+                0.5,
+            );
+            s.impact = Some(crane_sim::Touch {
+                time_s: 12.0,
+                speed_m_s,
+                outside_m,
+                below_top_m: 0.0,
+            });
+            let ids = ("loading_free", "p", 0, 1, DVec3::ZERO);
+            EpisodeRecord::from_summary(ids, s, Criterion::SetDown).detail
+        };
+        assert_eq!(
+            hit(1.0, 0.0),
+            "payload hit bed at 1.00 m/s, faster than the touchdown limit"
+        );
+        assert_eq!(
+            hit(0.62, 0.8),
+            "payload hit bed at 0.62 m/s, 0.80 m outside the target region"
+        );
     }
 
     #[test]

@@ -86,15 +86,16 @@ pub struct Table3Row {
     /// Highest seed's success rate.
     #[serde(with = "crane_core::cells::dp2")]
     pub success_rate_max: f64,
-    /// Mean over seeds of the placement rate.
+    /// Mean over seeds of the set-down rate (the lift's real ending: the load at rest on
+    /// its support).
     #[serde(with = "crane_core::cells::dp4")]
-    pub placement_rate: f64,
+    pub set_down_rate: f64,
     /// Its bootstrap interval, lower end.
     #[serde(with = "crane_core::cells::dp4")]
-    pub placement_ci_low: f64,
+    pub set_down_ci_low: f64,
     /// Its bootstrap interval, upper end.
     #[serde(with = "crane_core::cells::dp4")]
-    pub placement_ci_high: f64,
+    pub set_down_ci_high: f64,
     /// Median time to target over the successful episodes of all seeds (s).
     #[serde(with = "crane_core::cells::dp2")]
     pub time_s_median: f64,
@@ -122,9 +123,9 @@ pub struct Table3SeedRow {
     /// Success rate (reach).
     #[serde(with = "crane_core::cells::dp2")]
     pub success_rate: f64,
-    /// Placement rate.
+    /// Set-down rate.
     #[serde(with = "crane_core::cells::dp2")]
-    pub placement_rate: f64,
+    pub set_down_rate: f64,
     /// Median time to target over its successful episodes (s).
     #[serde(with = "crane_core::cells::dp2")]
     pub time_s_median: f64,
@@ -170,8 +171,8 @@ pub struct SeedRun {
     pub summary: Summary,
     /// Each episode's success (reached), in episode order.
     pub reached: Vec<bool>,
-    /// Each episode's placement, in episode order.
-    pub placed: Vec<bool>,
+    /// Each episode's set-down, in episode order.
+    pub set_down: Vec<bool>,
 }
 
 /// One row of `table3.csv`: a planner (every seed of a PPO model) on one task.
@@ -199,9 +200,9 @@ impl Row {
         self.rates(|s| s.summary.success_rate)
     }
 
-    /// Each seed's placement rate.
-    pub fn placement_rates(&self) -> Vec<f64> {
-        self.rates(|s| s.summary.placement_rate[0])
+    /// Each seed's set-down rate.
+    pub fn set_down_rates(&self) -> Vec<f64> {
+        self.rates(|s| s.summary.set_down_rate[0])
     }
 
     /// The bootstrap interval of the mean success rate.
@@ -210,9 +211,9 @@ impl Row {
         stats::bootstrap_interval(&v)
     }
 
-    /// The bootstrap interval of the mean placement rate.
-    pub fn placement_interval(&self) -> (f64, f64) {
-        let v: Vec<Vec<bool>> = self.seeds.iter().map(|s| s.placed.clone()).collect();
+    /// The bootstrap interval of the mean set-down rate.
+    pub fn set_down_interval(&self) -> (f64, f64) {
+        let v: Vec<Vec<bool>> = self.seeds.iter().map(|s| s.set_down.clone()).collect();
         stats::bootstrap_interval(&v)
     }
 }
@@ -235,7 +236,7 @@ pub fn table3_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
             let rates = r.success_rates();
             let (success_ci_low, success_ci_high) = r.success_interval();
             let (success_rate_min, success_rate_max) = range(rates.iter().copied());
-            let (placement_ci_low, placement_ci_high) = r.placement_interval();
+            let (set_down_ci_low, set_down_ci_high) = r.set_down_interval();
             Table3Row {
                 planner: r.planner.clone(),
                 protocol: r.protocol.clone(),
@@ -248,9 +249,9 @@ pub fn table3_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
                 success_ci_high,
                 success_rate_min,
                 success_rate_max,
-                placement_rate: stats::mean(&r.placement_rates()),
-                placement_ci_low,
-                placement_ci_high,
+                set_down_rate: stats::mean(&r.set_down_rates()),
+                set_down_ci_low,
+                set_down_ci_high,
                 time_s_median: r.pooled.time_s[0],
                 max_swing_deg_median: r.pooled.max_swing_deg[0],
                 paper_success_rate: paper_value(&r.planner, &r.task).unwrap_or(f64::NAN),
@@ -273,7 +274,7 @@ pub fn table3_seeds_csv(rows: &[Row]) -> std::io::Result<Vec<u8>> {
                     seed: s.seed?,
                     episodes: s.summary.episodes,
                     success_rate: s.summary.success_rate,
-                    placement_rate: s.summary.placement_rate[0],
+                    set_down_rate: s.summary.set_down_rate[0],
                     time_s_median: s.summary.time_s[0],
                     max_swing_deg_median: s.summary.max_swing_deg[0],
                 })
@@ -352,9 +353,9 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
          policy trained on the loading scenes only and run on all four tasks (unloading \
          tests generalisation); `per-task`, one policy per task trained on that task's \
          scenes. Success is the paper's criterion: the payload centre comes within the \
-         reach tolerance of the target; the placement rate (reached, then within the \
-         scenario's placement limits at the end of its placement window) is given beside \
-         it. `paper` rows: Xiao et al., Table 3, one model each.\n\n",
+         reach tolerance of the target; the set-down rate (reached, then lowered onto the \
+         support and at rest there at the end of the set-down window, the lift's real \
+         ending) is given beside it. `paper` rows: Xiao et al., Table 3, one model each.\n\n",
     );
     let header = |s: &mut String, title: &str| {
         s.push_str(&format!("## {title}\n\n| planner | protocol | seeds |"));
@@ -431,14 +432,14 @@ pub fn table3_md(rows: &[Row], tasks: &[String]) -> String {
     s.push('\n');
     header(
         &mut s,
-        "Placement rate (%): reached, then placed at the end of the placement window; mean over seeds [interval]",
+        "Set-down rate (%): reached, then at rest on the support at the end of the set-down window; mean over seeds [interval]",
     );
     for p in &planners {
         line(&mut s, p, &|r| {
-            let (lo, hi) = r.placement_interval();
+            let (lo, hi) = r.set_down_interval();
             format!(
                 "{} [{}-{}]",
-                pct1(stats::mean(&r.placement_rates())),
+                pct1(stats::mean(&r.set_down_rates())),
                 pct1(lo),
                 pct1(hi)
             )
@@ -697,7 +698,7 @@ pub fn write_table3(plan: &TablePlan, registry: &Registry) -> Result<TableReport
         threads: plan.threads,
         timings: plan.timings,
         progress: plan.progress,
-        // The paper's criterion; the placement rate is reported beside it.
+        // The paper's criterion; the set-down rate is reported beside it.
         criterion: Criterion::Reach,
         traces: crate::trace::Traces::Off,
     };
@@ -807,7 +808,7 @@ fn table_rows(
                     seed: e.ppo().map(|(_, k)| k),
                     summary: summary.clone(),
                     reached: recs.iter().map(|r| r.reached).collect(),
-                    placed: recs.iter().map(|r| r.placed).collect(),
+                    set_down: recs.iter().map(|r| r.set_down).collect(),
                 });
                 mine.extend(recs);
             }
@@ -861,13 +862,14 @@ mod tests {
             time_s: [time, time, time],
             time_ratio_median: f64::NAN,
             reach_rate: [rate, 0.0, 1.0],
-            placement_rate: [rate / 2.0, 0.0, 1.0],
+            set_down_rate: [rate / 2.0, 0.0, 1.0],
             place_time_ratio_median: f64::NAN,
             max_swing_deg: [1.0, 1.0, 1.0],
             plan_ms_mean: 0.0,
             act_us_mean: 0.0,
             envelope_exceeded_rate: f64::NAN,
             residual_swing_deg_median: f64::NAN,
+            ..Summary::default()
         }
     }
 
@@ -881,7 +883,7 @@ mod tests {
                 hits as f64 / 4.0,
                 12.0,
             ),
-            placed: reached.iter().map(|_| false).collect(),
+            set_down: reached.iter().map(|_| false).collect(),
             reached,
         }
     }
@@ -901,8 +903,8 @@ mod tests {
         assert_eq!(
             lines.next().unwrap(),
             "planner,protocol,task,seeds,episodes,success_rate,success_rate_iqm,\
-             success_ci_low,success_ci_high,success_rate_min,success_rate_max,placement_rate,\
-             placement_ci_low,placement_ci_high,time_s_median,max_swing_deg_median,\
+             success_ci_low,success_ci_high,success_rate_min,success_rate_max,set_down_rate,\
+             set_down_ci_low,set_down_ci_high,time_s_median,max_swing_deg_median,\
              paper_success_rate"
         );
         let row: Vec<&str> = lines.next().unwrap().split(',').collect();

@@ -32,14 +32,18 @@ const APP_CSS: &str = include_str!("../assets/replay/replay.css");
 pub const THREE_VERSION: &str = "0.171.0";
 
 /// The columns of a trace the page reads, in the order of its rows: the numeric ones
-/// of [`TRACE_COLUMNS`] it draws, then `settling` (1 in the placement window); the rope
+/// of [`TRACE_COLUMNS`] it draws, then `settling` (1 in the window after the first
+/// reach, placement or set-down); the rope
 /// links' columns follow them.
 pub fn page_columns() -> Vec<&'static str> {
     TRACE_COLUMNS
         .iter()
         .copied()
         .filter(|c| {
-            !matches!(*c, "step" | "phase" | "distance_m" | "event") && !c.starts_with("collision_")
+            !matches!(
+                *c,
+                "step" | "phase" | "distance_m" | "sling_tension" | "event"
+            ) && !c.starts_with("collision_")
         })
         .chain(["settling"])
         .collect()
@@ -132,7 +136,7 @@ fn episode_json(dir: &Path, row: &IndexRow) -> Result<(String, serde_json::Value
             let cell = r.get(k).map_or("", String::as_str);
             let v = if *name == "settling" {
                 let phase: Phase = cell.parse().map_err(|e: String| bad(&file, e))?;
-                f64::from(u8::from(phase == Phase::Placement))
+                f64::from(u8::from(phase != Phase::Lift))
             } else {
                 number(&file, cell, name)?
             };
@@ -198,6 +202,7 @@ fn episode_json(dir: &Path, row: &IndexRow) -> Result<(String, serde_json::Value
             "success": row.success,
             "reached": row.reached,
             "placed": row.placed,
+            "set_down": row.set_down,
             "detail": row.detail,
             "collision": collision,
             "reached_index": reached_at,

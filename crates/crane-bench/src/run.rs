@@ -109,9 +109,9 @@ struct Worker<'a> {
 impl Worker<'_> {
     fn job(&mut self, p: usize, e: u32, cfg: &RunConfig) -> EpisodeRecord {
         let task = episode_task(self.scenario, cfg.seed, e);
-        let bound = crane_core::transport_time_lower_bound(&task).time_s;
+        let bounds = Bounds::of(&task);
         let mut rec = self.episode(p, e, cfg, task);
-        rec.set_time_bound(bound);
+        bounds.set(&mut rec);
         rec
     }
 
@@ -175,7 +175,7 @@ pub fn controller_episode(
 ) -> EpisodeRecord {
     let scenario = Arc::clone(env.scenario());
     let task = episode_task(&scenario, cfg.seed, e);
-    let bound = crane_core::transport_time_lower_bound(&task).time_s;
+    let bounds = Bounds::of(&task);
     let ids = (scenario.name.as_str(), name, e, task.seed, task.target);
     let mut s = run_task(env, ctrl, task, None, EPISODE_OPTIONS);
     if !cfg.timings {
@@ -183,8 +183,33 @@ pub fn controller_episode(
         s.metrics.act_us_max = 0.0;
     }
     let mut rec = EpisodeRecord::from_summary(ids, s, cfg.criterion);
-    rec.set_time_bound(bound);
+    bounds.set(&mut rec);
     rec
+}
+
+/// A task's time bounds and reference, as its records carry them.
+struct Bounds {
+    reach_s: f64,
+    place_s: f64,
+    set_down_s: f64,
+    reference_s: f64,
+}
+
+impl Bounds {
+    fn of(task: &Task) -> Bounds {
+        let (rest, _) = task.scenario.rest_for(task.target);
+        Bounds {
+            reach_s: crane_core::transport_time_lower_bound(task).time_s,
+            place_s: crane_core::placement_time_lower_bound(task).time_s,
+            set_down_s: crane_core::set_down_time_lower_bound(task, rest).time_s,
+            reference_s: crane_core::time_reference(task, rest),
+        }
+    }
+
+    fn set(&self, rec: &mut EpisodeRecord) {
+        rec.set_time_bound(self.reach_s, self.place_s);
+        rec.set_cycle_bounds(self.set_down_s, self.reference_s);
+    }
 }
 
 /// Runs every entry on `cfg.episodes` targets of `scenario`; `progress` is called
@@ -199,8 +224,21 @@ pub fn run_scenario(
     run_scenario_jobs(scenario, entries, cfg, &|_| true, progress)
 }
 
+/// `scenario` with the lift ending `ending` (`success.ending`): itself when it has it
+/// already, a copy otherwise.
+pub fn with_ending(scenario: &Arc<Scenario>, ending: crane_core::Ending) -> Arc<Scenario> {
+    if scenario.success.ending == ending {
+        Arc::clone(scenario)
+    } else {
+        let mut s = Scenario::clone(scenario);
+        s.success.ending = ending;
+        Arc::new(s)
+    }
+}
+
 /// [`run_scenario`] for the jobs `keep` accepts: job `p * episodes + e` is planner `p`'s
-/// episode `e` (the order of the records).
+/// episode `e` (the order of the records). The episodes end as the run's criterion
+/// asks ([`Criterion::ending`](crate::Criterion::ending)).
 pub fn run_scenario_jobs(
     scenario: &Arc<Scenario>,
     entries: &[PlannerEntry],
@@ -208,6 +246,7 @@ pub fn run_scenario_jobs(
     keep: &(dyn Fn(usize) -> bool + Sync),
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<EpisodeRecord> {
+    let scenario = &with_ending(scenario, cfg.criterion.ending());
     let per = cfg.episodes as usize;
     let n = entries.len();
     // Interleave planners so that progress shows all of them.

@@ -261,9 +261,13 @@ pub fn cells(bases: &[&str], sets: &[FieldSet], grid: &Grid) -> Result<Vec<Cell>
 /// The columns of `summary.csv` that `sweep.csv` repeats per cell and planner, after
 /// the swept fields' columns; written as `summary.csv` writes them (one format per
 /// column), then `success_criterion`.
-pub const SWEEP_COLUMNS: [&str; 13] = [
+pub const SWEEP_COLUMNS: [&str; 17] = [
     "planner",
     "episodes",
+    "set_down_rate",
+    "set_down_ci_low",
+    "set_down_ci_high",
+    "set_down_time_ratio_median",
     "placement_rate",
     "placement_ci_low",
     "placement_ci_high",
@@ -397,6 +401,7 @@ pub fn add_sweep_plots(
         let what = match criterion {
             Criterion::Place => "placed",
             Criterion::Reach => "reached",
+            Criterion::SetDown => "set down",
         };
         let figures = [
             (

@@ -560,6 +560,11 @@ named!(
     |x: &[f64; 3]| *x, |x| x
 );
 named!(
+    /// Set-down rate with its 95 % Wilson interval, 4 decimals.
+    set_down_rate, [f64; 3], ["set_down_rate", "set_down_ci_low", "set_down_ci_high"], 4,
+    |x: &[f64; 3]| *x, |x| x
+);
+named!(
     /// Time (s): median, first and third quartile, 3 decimals.
     time_s_quartiles, [f64; 3], ["time_s_median", "time_s_q1", "time_s_q3"], 3,
     |x: &[f64; 3]| *x, |x| x

@@ -136,8 +136,10 @@ impl EpisodeTrace {
 pub enum Phase {
     /// From the reset to the first reach (or the end).
     Lift,
-    /// The placement window after the first reach.
+    /// The placement window after the first reach (the hover ending).
     Placement,
+    /// The set-down window after the first reach (the set-down ending).
+    SetDown,
 }
 
 impl Phase {
@@ -146,6 +148,17 @@ impl Phase {
         match self {
             Phase::Lift => "lift",
             Phase::Placement => "placement",
+            Phase::SetDown => "set_down",
+        }
+    }
+
+    /// The window after the first reach that `rec` ran: the set-down's where its
+    /// resting error was measured, the placement's otherwise.
+    pub fn window_of(rec: &EpisodeRecord) -> Phase {
+        if rec.set_down_error_m.is_nan() {
+            Phase::Placement
+        } else {
+            Phase::SetDown
         }
     }
 }
@@ -153,10 +166,10 @@ impl Phase {
 impl FromStr for Phase {
     type Err = String;
     fn from_str(s: &str) -> Result<Phase, String> {
-        [Phase::Lift, Phase::Placement]
+        [Phase::Lift, Phase::Placement, Phase::SetDown]
             .into_iter()
             .find(|p| p.name() == s)
-            .ok_or_else(|| format!("`{s}` is not a phase (lift, placement)"))
+            .ok_or_else(|| format!("`{s}` is not a phase (lift, placement, set_down)"))
     }
 }
 
@@ -165,7 +178,7 @@ impl FromStr for Phase {
 pub const REACHED_EVENT: &str = "reached";
 
 /// Column names of a trace file, in order.
-pub const TRACE_COLUMNS: [&str; 27] = [
+pub const TRACE_COLUMNS: [&str; 28] = [
     "time_s",
     "step",
     "phase",
@@ -190,6 +203,7 @@ pub const TRACE_COLUMNS: [&str; 27] = [
     "swing_y_deg",
     "warning",
     "distance_m",
+    "sling_tension",
     "event",
     "collision_with",
     "collision_by",
@@ -223,6 +237,9 @@ pub struct IndexRow {
     /// The payload was placed.
     #[serde(with = "crane_core::cells::flag")]
     pub placed: bool,
+    /// The payload was set down.
+    #[serde(with = "crane_core::cells::flag")]
+    pub set_down: bool,
     /// What was hit, or the error.
     pub detail: String,
     /// Where a collision touched (m; NaN, empty cells, when none did).
@@ -281,7 +298,12 @@ fn events(rec: &EpisodeRecord, rows: &[TraceRow]) -> Vec<&'static str> {
     }
     if let Some(last) = ev.last_mut() {
         if rec.reached && rows.iter().any(|r| r.settling) {
-            *last = if rec.placed { "placed" } else { "not_placed" };
+            *last = match (Phase::window_of(rec), rec.placed, rec.set_down) {
+                (Phase::SetDown, _, true) => "set_down",
+                (Phase::SetDown, _, false) => "not_set_down",
+                (_, true, _) => "placed",
+                (_, false, _) => "not_placed",
+            };
         } else {
             *last = rec.outcome.label();
         }
@@ -315,7 +337,7 @@ pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u
                 num(r.time_s, 3),
                 r.step.to_string(),
                 if r.settling {
-                    Phase::Placement
+                    Phase::window_of(rec)
                 } else {
                     Phase::Lift
                 }
@@ -337,6 +359,7 @@ pub fn trace_csv(rec: &EpisodeRecord, t: &EpisodeTrace) -> std::io::Result<Vec<u
                 num(r.swing_xy_deg[1], 4),
                 u8::from(r.warning).to_string(),
                 num(r.distance_m, 5),
+                num(r.sling_tension, 4),
                 e.to_string(),
                 if last { with.clone() } else { String::new() },
                 if last { by.clone() } else { String::new() },
@@ -417,6 +440,7 @@ pub fn add_traces(
             success: rec.success(),
             reached: rec.reached,
             placed: rec.placed,
+            set_down: rec.set_down,
             detail: rec.detail.clone(),
             contact: t.contact.unwrap_or(DVec3::NAN),
             rows: t.rows.len() as u64,

@@ -1,6 +1,8 @@
-//! Placement: after reaching, the planner goes on for the placement window; a payload
-//! held still at the target is placed, one pulled away after reaching is not, and the
-//! success criterion picks which rate the summary calls `success_rate`.
+//! Placement and set-down: after reaching, the planner goes on for the placement window
+//! (the hover ending) or lowers the load onto its support (the set-down ending); a
+//! payload held still at the target is placed and one lowered onto the bed is set down,
+//! one pulled away after reaching is neither, and the success criterion picks the
+//! ending and which rate the summary calls `success_rate`.
 
 use std::sync::Arc;
 
@@ -76,7 +78,7 @@ fn a_payload_held_at_the_target_is_placed_and_one_pulled_away_is_not() {
         "reaches with the direct MPC, then pulls the tip away",
         pull,
     );
-    for criterion in [Criterion::Place, Criterion::Reach] {
+    for criterion in [Criterion::Place, Criterion::SetDown, Criterion::Reach] {
         let cfg = RunConfig {
             episodes: 3,
             seed: s.seed,
@@ -85,32 +87,59 @@ fn a_payload_held_at_the_target_is_placed_and_one_pulled_away_is_not() {
             criterion,
             traces: crane_bench::trace::Traces::Off,
         };
+        let hover = criterion == Criterion::Place;
         let records = run_scenario(&s, &[direct, puller], &cfg, &|_| {});
         for r in &records {
             let what = format!(
-                "{} episode {}: {:?} {}",
+                "{criterion:?} {} episode {}: {:?} {}",
                 r.planner, r.episode, r.outcome, r.detail
             );
             assert!(r.reached, "{what}");
-            assert!(r.settle_error_m.is_finite() && r.payload_speed_m_s.is_finite());
-            if r.planner == "direct-mpc" {
-                assert!(r.placed, "{what}");
-                assert!(r.settle_error_m <= s.success.placement_tol_m);
-                assert!(r.metrics.residual_swing_deg <= s.success.max_residual_swing_deg);
-                assert!(r.payload_speed_m_s <= s.success.max_payload_speed_m_s);
-                assert!(
-                    r.place_time_s >= r.metrics.time_s && r.detail.is_empty(),
-                    "{what}"
-                );
+            if hover {
+                // The hover ending: the placement window, no set-down.
+                assert!(r.settle_error_m.is_finite() && r.payload_speed_m_s.is_finite());
+                assert!(!r.set_down && r.set_down_error_m.is_nan(), "{what}");
+                if r.planner == "direct-mpc" {
+                    assert!(r.placed, "{what}");
+                    assert!(r.settle_error_m <= s.success.placement_tol_m);
+                    assert!(r.metrics.residual_swing_deg <= s.success.max_residual_swing_deg);
+                    assert!(r.payload_speed_m_s <= s.success.max_payload_speed_m_s);
+                    assert!(
+                        r.place_time_s >= r.metrics.time_s && r.detail.is_empty(),
+                        "{what}"
+                    );
+                } else {
+                    assert!(!r.placed, "{what}");
+                    assert!(r.settle_error_m > s.success.placement_tol_m, "{what}");
+                    assert!(r.place_time_s.is_nan() && !r.detail.is_empty(), "{what}");
+                }
             } else {
-                assert!(!r.placed, "{what}");
-                assert!(r.settle_error_m > s.success.placement_tol_m, "{what}");
-                assert!(r.place_time_s.is_nan() && !r.detail.is_empty(), "{what}");
+                // The set-down ending: the direct MPC lowers the load onto the bed; the
+                // puller never touches down.
+                assert!(!r.placed && r.settle_error_m.is_nan(), "{what}");
+                if r.planner == "direct-mpc" {
+                    assert!(r.set_down, "{what}");
+                    assert!(r.set_down_error_m <= s.success.placement_tol_m, "{what}");
+                    assert!(
+                        r.touchdown_speed_m_s <= s.success.max_touchdown_speed_m_s,
+                        "{what}"
+                    );
+                    assert!(
+                        r.set_down_time_s >= r.touchdown_time_s
+                            && r.touchdown_time_s > r.metrics.time_s
+                            && r.detail.is_empty(),
+                        "{what}"
+                    );
+                } else {
+                    assert!(!r.set_down && r.touchdown_time_s.is_nan(), "{what}");
+                    assert!(r.detail.contains("no touchdown"), "{what}");
+                }
             }
             assert_eq!(
                 r.success(),
                 match criterion {
                     Criterion::Place => r.placed,
+                    Criterion::SetDown => r.set_down,
                     Criterion::Reach => r.reached,
                 }
             );
@@ -122,10 +151,13 @@ fn a_payload_held_at_the_target_is_placed_and_one_pulled_away_is_not() {
             .unwrap();
         assert_eq!(pulled.reach_rate[0], 1.0);
         assert_eq!(pulled.placement_rate[0], 0.0);
+        assert_eq!(pulled.set_down_rate[0], 0.0);
         let want = match criterion {
-            Criterion::Place => 0.0,
+            Criterion::Place | Criterion::SetDown => 0.0,
             Criterion::Reach => 1.0,
         };
         assert_eq!(pulled.success_rate, want, "{criterion:?}");
+        let direct = sums.iter().find(|x| x.planner == "direct-mpc").unwrap();
+        assert_eq!(direct.success_rate, 1.0, "{criterion:?}");
     }
 }

@@ -1,8 +1,8 @@
-//! The harness records each episode's transport-time lower bound: the value worked out
-//! by hand for a pure slew, and no planner beats it: every registered planner on a few
-//! targets of every evaluation set, each successful episode no faster than its bound,
-//! its ratio the time over the bound; and every episode that did not end placed has a
-//! detail that says why.
+//! The harness records each episode's time lower bounds: the reach bound worked out by
+//! hand for a pure slew, and no planner beats them: every registered planner on a few
+//! targets of every evaluation set, with the set-down ending and with the hover
+//! ending, each episode no faster than its bounds, its ratios the times over them; and
+//! every episode that did not end as its ending asks has a detail that says why.
 
 use std::sync::Arc;
 
@@ -54,12 +54,13 @@ fn the_record_holds_the_hand_worked_bound_of_a_pure_slew() {
     }
 }
 
-#[test]
-fn no_successful_episode_is_faster_than_its_bound() {
+/// Every registered planner on a few targets of every evaluation set under one
+/// criterion.
+fn records_of(criterion: crane_bench::Criterion) -> Vec<(String, crane_bench::EpisodeRecord)> {
     let registry = Registry::builtin();
     let entries: Vec<_> = registry.available().into_iter().copied().collect();
     assert!(entries.len() >= 4, "the classical planners at least");
-    let mut successes = 0;
+    let mut out = Vec::new();
     for name in crane_bench::bench::EVALUATION_SETS {
         let s = Arc::new(Scenario::by_name(name).unwrap());
         let cfg = RunConfig {
@@ -67,49 +68,97 @@ fn no_successful_episode_is_faster_than_its_bound() {
             seed: s.seed,
             threads: 2,
             timings: false,
-            criterion: crane_bench::Criterion::Reach,
+            criterion,
             traces: crane_bench::trace::Traces::Off,
         };
         for r in run_scenario(&s, &entries, &cfg, &|_| {}) {
-            assert!(
-                r.time_lb_s > 0.0,
-                "{name} {}: bound {}",
-                r.planner,
-                r.time_lb_s
-            );
-            let t = r.metrics.time_s;
-            if r.success() {
-                successes += 1;
-                assert!(
-                    t >= r.time_lb_s && r.time_ratio == t / r.time_lb_s,
-                    "{name} {} episode {}: {t} s, bound {} s, ratio {}",
-                    r.planner,
-                    r.episode,
-                    r.time_lb_s,
-                    r.time_ratio
-                );
-            } else {
-                assert!(r.time_ratio.is_nan());
-            }
-            // Every episode that did not end placed says why.
-            if !r.placed {
-                assert!(
-                    !r.detail.is_empty(),
-                    "{name} {}: {:?} without a detail",
-                    r.planner,
-                    r.outcome
-                );
-            }
-            if r.placed {
-                assert!(
-                    r.reached
-                        && r.place_time_s >= r.time_lb_s
-                        && r.place_time_ratio == r.place_time_s / r.time_lb_s,
-                    "{name} {}: {r:?}",
-                    r.planner
-                );
-            }
+            out.push((name.to_string(), r));
         }
     }
-    assert!(successes > 30, "only {successes} successful episodes");
+    out
+}
+
+/// With the set-down ending (the default): no episode reaches before its reach bound or
+/// sets down before its set-down bound, the ratios are the times over them, and every
+/// episode that did not end set down says why.
+#[test]
+fn no_successful_episode_is_faster_than_its_bounds() {
+    let mut set_down = 0;
+    for (name, r) in records_of(crane_bench::Criterion::SetDown) {
+        assert!(
+            r.time_lb_s > 0.0 && r.set_down_lb_s > 0.0 && r.time_ref_s >= r.set_down_lb_s,
+            "{name} {}: bounds {} {} {}",
+            r.planner,
+            r.time_lb_s,
+            r.set_down_lb_s,
+            r.time_ref_s
+        );
+        let t = r.metrics.time_s;
+        if r.reached {
+            assert!(
+                t >= r.time_lb_s && r.time_ratio == t / r.time_lb_s,
+                "{name} {} episode {}: {t} s, bound {} s, ratio {}",
+                r.planner,
+                r.episode,
+                r.time_lb_s,
+                r.time_ratio
+            );
+        } else {
+            assert!(r.time_ratio.is_nan());
+        }
+        if r.set_down {
+            set_down += 1;
+            assert!(
+                r.success()
+                    && r.reached
+                    && r.touchdown_time_s <= r.set_down_time_s
+                    && r.set_down_time_s >= r.set_down_lb_s
+                    && r.set_down_time_ratio == r.set_down_time_s / r.set_down_lb_s
+                    && r.time_ref_ratio == r.set_down_time_s / r.time_ref_s,
+                "{name} {}: {r:?}",
+                r.planner
+            );
+        } else {
+            assert!(r.set_down_time_ratio.is_nan() && !r.success());
+            assert!(
+                !r.detail.is_empty(),
+                "{name} {}: {:?} without a detail",
+                r.planner,
+                r.outcome
+            );
+        }
+    }
+    assert!(set_down > 30, "only {set_down} set-down episodes");
+}
+
+/// With the hover ending (`--success place`): no episode is placed before its
+/// placement bound, and every episode that did not end placed says why.
+#[test]
+fn no_placement_is_faster_than_its_bound() {
+    let mut placed = 0;
+    for (name, r) in records_of(crane_bench::Criterion::Place) {
+        assert!(
+            r.place_lb_s > 0.0 && !r.set_down,
+            "{name} {}: {r:?}",
+            r.planner
+        );
+        if r.placed {
+            placed += 1;
+            assert!(
+                r.reached
+                    && r.place_time_s >= r.place_lb_s
+                    && r.place_time_ratio == r.place_time_s / r.place_lb_s,
+                "{name} {}: {r:?}",
+                r.planner
+            );
+        } else {
+            assert!(
+                !r.detail.is_empty(),
+                "{name} {}: {:?} without a detail",
+                r.planner,
+                r.outcome
+            );
+        }
+    }
+    assert!(placed > 30, "only {placed} placed episodes");
 }

@@ -22,7 +22,10 @@ pub mod overrides;
 pub mod planning;
 pub mod scenario;
 
-pub use bound::{TimeBound, joint_min_time, transport_time_lower_bound};
+pub use bound::{
+    TimeBound, joint_min_time, placement_time_lower_bound, set_down_time_lower_bound,
+    time_reference, transport_time_lower_bound,
+};
 pub use crane::{Actuator, CraneSpec, IkSolution, JointLimit, JointPos, LinkFrame};
 pub use disturbance::Disturbances;
 pub use episode::{Action, Observation, Outcome, PAPER_OBS_LEN, SwingState, Task};
@@ -33,6 +36,6 @@ pub use glamx::{DQuat, DVec3};
 pub use overrides::FieldSet;
 pub use planning::{Budget, Controller, ControllerStats, CtrlError, PathPlanner, Plan, PlanError};
 pub use scenario::{
-    LidarSees, LidarSpec, Limits, PayloadSpec, RewardSpec, RopeSpec, Scenario, StartSurface,
-    SuccessSpec, TargetRegion, TaskKind,
+    Ending, LidarSees, LidarSpec, Limits, PayloadSpec, Rest, RewardSpec, RopeSpec, Scenario,
+    StartSurface, SuccessSpec, Support, TargetRegion, TaskKind,
 };

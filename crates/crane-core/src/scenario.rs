@@ -73,6 +73,8 @@ struct PayloadFile {
 struct TargetFile {
     center: [f64; 3],
     half_extents: [f64; 2],
+    support: Option<String>,
+    yaw_deg: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -246,13 +248,22 @@ impl PayloadSpec {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct StartSurface(pub String);
 
+/// The item the payload is set down on at the target: contact with it inside the target
+/// region, slow enough, is a touchdown rather than a collision.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Support(pub String);
+
 /// The region the episode's target is drawn from: a horizontal rectangle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TargetRegion {
-    /// Centre of the rectangle; its z is the target height of the payload centre (m).
+    /// Centre of the rectangle; its z is the target height of the payload centre (m):
+    /// the approach point over the support, where reaching and placement are measured.
     pub center: DVec3,
     /// Half extents in x and y (m).
     pub half_extents: [f64; 2],
+    /// The payload's yaw at the set-down (rad), where the target gives one
+    /// (`target.yaw_deg`); the column is symmetric, so yaws half a turn apart are the same.
+    pub yaw_rad: Option<f64>,
 }
 
 impl TargetRegion {
@@ -299,34 +310,100 @@ impl Limits {
     }
 }
 
-/// What counts as a placement (the `[success]` table; every field has a default). Once the
-/// payload first comes within `limits.reach_tol_m` of the target (the paper's criterion,
-/// `reached`), the episode goes on for `settle_s` under the same planner; it is `placed`
-/// when, at the end of that window, the payload centre is within `placement_tol_m` of the
-/// target, the rope's swing is below `max_residual_swing_deg` and the payload moves slower
-/// than `max_payload_speed_m_s`, with no collision in the window.
+/// The state a set-down is judged on ([`SuccessSpec::rests`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rest {
+    /// Distance of the payload centre from its resting pose (m).
+    pub distance_m: f64,
+    /// Yaw error against the target's yaw (deg; 0 where the target gives none).
+    pub yaw_err_deg: f64,
+    /// Payload speed (m/s).
+    pub speed_m_s: f64,
+    /// The sling's pull over the payload's weight.
+    pub tension: f64,
+    /// Horizontal distance of the boom tip from over the payload's resting pose (m).
+    pub tip_offset_m: f64,
+}
+
+/// How a lift ends after the payload first reaches the target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ending {
+    /// The planner holds the load over the target for the placement window.
+    #[default]
+    Hover,
+    /// The planner lowers the load onto its support and slackens the rope.
+    SetDown,
+}
+
+/// What counts as a placement and a set-down (the `[success]` table; every field has a
+/// default). Once the payload first comes within `limits.reach_tol_m` of the target (the
+/// paper's criterion, `reached`), the episode goes on under the same planner.
+///
+/// - Placement (the hover ending): for `settle_s`; the payload is `placed` when, at the
+///   end of that window, its centre is within `placement_tol_m` of the target, the rope's
+///   swing is below `max_residual_swing_deg` and the payload moves slower than
+///   `max_payload_speed_m_s`, with no collision in the window.
+/// - Set-down (the set-down ending): until the payload touches its support (within
+///   `set_down_window_s` of the reach), then for `settle_s` more; it is `set_down` when,
+///   at the end, it rests on the support (the sling carries less than
+///   `max_rest_tension` of its weight and it moves slower than `max_payload_speed_m_s`),
+///   its centre is within `placement_tol_m` of its resting pose below the target, its
+///   yaw within `yaw_tol_deg` of the target's, where the target gives one, and the boom
+///   tip over the load: horizontally within `placement_tol_m` plus the rope's lean at
+///   `max_residual_swing_deg` of the resting pose, as a settled hanging load would have
+///   left it and an operator leaves it before unhooking (no side pull when the hook
+///   comes up). Contact with
+///   the support is a touchdown only while the payload's centre is over the target region
+///   (within `placement_tol_m` of its rectangle) and the contact point moves slower than
+///   `max_touchdown_speed_m_s`; any other contact is a collision.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SuccessSpec {
-    /// The payload centre within this distance of the target at the end (m; default 0.3).
+    /// How the lift ends after the first reach: `hover` (the placement window) or
+    /// `set-down` (default `hover`; `bench-planners --success` sets it for its runs).
+    pub ending: Ending,
+    /// The payload centre within this distance of the target (or of its resting pose) at
+    /// the end (m; default 0.3).
     pub placement_tol_m: f64,
-    /// How long the episode goes on after the payload first reaches the target (s;
-    /// default 5, longer than one swing period of the hanging load, about 4 s).
+    /// How long the episode goes on after the payload first reaches the target, or after
+    /// it touches down (s; default 5, longer than one swing period of the hanging load,
+    /// about 4 s).
     pub settle_s: f64,
     /// The largest swing angle allowed at the end (deg; default 2).
     pub max_residual_swing_deg: f64,
     /// The largest payload speed allowed at the end, measured as its displacement over the
     /// last second (m/s; default 0.1).
     pub max_payload_speed_m_s: f64,
+    /// The fastest touchdown on the support: the speed of the payload's contact point
+    /// just before contact (m/s; default 0.2). A rigging rule of thumb: a load is landed
+    /// at creep speed, a few centimetres per second up to about 0.2 m/s (the slowest
+    /// hoisting speed of loader cranes of this class); a 200 kg column landed at 0.2 m/s
+    /// carries 4 J, which a timber bed takes without damage.
+    pub max_touchdown_speed_m_s: f64,
+    /// At rest, the sling's pull on the payload is under this fraction of its weight
+    /// (default 0.1: the support carries at least 90 % of the load).
+    pub max_rest_tension: f64,
+    /// The payload's yaw within this angle of the target's at the set-down, where the
+    /// target gives a yaw (deg; default 10).
+    pub yaw_tol_deg: f64,
+    /// The longest time from the first reach to the touchdown (s; default 30); an episode
+    /// that has not touched down by then ends without a set-down.
+    pub set_down_window_s: f64,
 }
 
 impl Default for SuccessSpec {
     fn default() -> Self {
         SuccessSpec {
+            ending: Ending::Hover,
             placement_tol_m: 0.3,
             settle_s: 5.0,
             max_residual_swing_deg: 2.0,
             max_payload_speed_m_s: 0.1,
+            max_touchdown_speed_m_s: 0.2,
+            max_rest_tension: 0.1,
+            yaw_tol_deg: 10.0,
+            set_down_window_s: 30.0,
         }
     }
 }
@@ -338,6 +415,23 @@ impl SuccessSpec {
         distance_m <= self.placement_tol_m
             && swing_deg <= self.max_residual_swing_deg
             && speed_m_s <= self.max_payload_speed_m_s
+    }
+
+    /// Whether the payload in state `r`, under a rope `rope_m` long, rests within the
+    /// set-down limits.
+    pub fn rests(&self, r: &Rest, rope_m: f64) -> bool {
+        r.distance_m <= self.placement_tol_m
+            && r.yaw_err_deg <= self.yaw_tol_deg
+            && r.speed_m_s <= self.max_payload_speed_m_s
+            && r.tension <= self.max_rest_tension
+            && r.tip_offset_m <= self.tip_over_load_m(rope_m)
+    }
+
+    /// How far the tip may be, horizontally, from over the payload's resting pose at a
+    /// set-down (m): `placement_tol_m` and the lean of a rope `rope_m` long at
+    /// `max_residual_swing_deg`, where a settled hanging load would leave it.
+    pub fn tip_over_load_m(&self, rope_m: f64) -> f64 {
+        self.placement_tol_m + rope_m * self.max_residual_swing_deg.to_radians().sin()
     }
 }
 
@@ -522,6 +616,9 @@ pub struct Scenario {
     pub start_surface: StartSurface,
     /// Where targets are drawn.
     pub target: TargetRegion,
+    /// What the payload is set down on at the target (`target.support`: `bed` or
+    /// another truck link, `ground`, or an obstacle or environment item).
+    pub support: Support,
     /// Limits and control period.
     pub limits: Limits,
     /// What counts as a placement.
@@ -552,6 +649,41 @@ impl Scenario {
     /// The boom tip that holds the payload centre at `payload_center` (rope straight).
     pub fn tip_for(&self, payload_center: DVec3) -> DVec3 {
         payload_center + DVec3::Z * self.hang_m()
+    }
+
+    /// The payload's resting pose below `target`: its centre at the same x and y, as low
+    /// as it goes before touching the scene (to 0.1 mm), at the target's yaw where it gives
+    /// one. Returns the centre and the yaw (rad).
+    pub fn rest_for(&self, target: DVec3) -> (DVec3, f64) {
+        let yaw = self.target.yaw_rad.unwrap_or(self.payload.yaw_rad);
+        let shape = self.payload.shape();
+        let touches = |z: f64| {
+            let pose = self.payload.pose_at(DVec3::new(target.x, target.y, z), yaw);
+            !self.scene.intersecting(shape.as_ref(), &pose).is_empty()
+        };
+        // Bisect between the target (free: validated) and a height that touches.
+        let (mut lo, mut hi) = (target.z - 1.0, target.z);
+        while !touches(lo) && lo > target.z - MAX_LENGTH_M {
+            lo -= (target.z - lo) * 2.0;
+        }
+        while hi - lo > 1e-4 {
+            let mid = 0.5 * (lo + hi);
+            if touches(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        (DVec3::new(target.x, target.y, hi), yaw)
+    }
+
+    /// The items the payload at its resting pose below `target` lies on (those it touches
+    /// 5 mm lower).
+    pub fn rests_on(&self, target: DVec3) -> Vec<&str> {
+        let (rest, yaw) = self.rest_for(target);
+        let pose = self.payload.pose_at(rest - DVec3::Z * 0.005, yaw);
+        self.scene
+            .intersecting(self.payload.shape().as_ref(), &pose)
     }
 
     /// The crane's joints at the start of an episode to `target`: the tip over the payload,
@@ -838,6 +970,10 @@ impl Validator<'_> {
         self.duration("success.settle_s", w.settle_s)?;
         self.positive("success.max_residual_swing_deg", w.max_residual_swing_deg)?;
         self.positive("success.max_payload_speed_m_s", w.max_payload_speed_m_s)?;
+        self.positive("success.max_touchdown_speed_m_s", w.max_touchdown_speed_m_s)?;
+        self.positive("success.max_rest_tension", w.max_rest_tension)?;
+        self.positive("success.yaw_tol_deg", w.yaw_tol_deg)?;
+        self.duration("success.set_down_window_s", w.set_down_window_s)?;
         self.length("lidar.range_m", f.lidar.range_m)?;
         if f.lidar.azimuths == 0 && !f.lidar.down_ray {
             return Err(self.err("lidar.azimuths", "the lidar needs at least one ray"));
@@ -921,6 +1057,24 @@ impl Validator<'_> {
                 ),
             ));
         }
+        let support = f.target.support.clone();
+        if let Some(support) = &support
+            && !scene.items.iter().any(|i| &i.name == support)
+        {
+            let names: Vec<&str> = scene.items.iter().map(|i| i.name.as_str()).collect();
+            return Err(self.err(
+                "target.support",
+                format!(
+                    "`{support}` is not an item of the scene (one of {})",
+                    names.join(", ")
+                ),
+            ));
+        }
+        if let Some(y) = f.target.yaw_deg
+            && !y.is_finite()
+        {
+            return Err(self.err("target.yaw_deg", "must be finite"));
+        }
         let payload = PayloadSpec {
             length_m: f.payload.length_m,
             radius_m: f.payload.radius_m,
@@ -943,7 +1097,10 @@ impl Validator<'_> {
             target: TargetRegion {
                 center: DVec3::from_array(f.target.center),
                 half_extents: f.target.half_extents,
+                yaw_rad: f.target.yaw_deg.map(f64::to_radians),
             },
+            // Set below when the file names none.
+            support: Support(support.clone().unwrap_or_default()),
             limits: f.limits,
             success: f.success,
             reward: f.reward,
@@ -953,6 +1110,23 @@ impl Validator<'_> {
             disturbances,
             overrides: Vec::new(),
         };
+        let mut scenario = scenario;
+        if support.is_none() {
+            // The default: what the payload rests on below the region's centre, when
+            // that is one item.
+            let on = scenario.rests_on(scenario.target.center);
+            let [only] = on.as_slice() else {
+                return Err(self.err(
+                    "target.support",
+                    format!(
+                        "missing, and the payload below the region's centre would rest on {} items ({}): name what it is set down on (`bed`, `ground`, or an item of the scene)",
+                        on.len(),
+                        on.join(", ")
+                    ),
+                ));
+            };
+            scenario.support = Support((*only).to_string());
+        }
         self.check_geometry(&scenario)?;
         Ok(scenario)
     }
@@ -1084,6 +1258,25 @@ impl Validator<'_> {
                 return Err(self.err(
                     "target",
                     format!("target {p} puts the payload inside `{hit}`"),
+                ));
+            }
+        }
+        for p in s.target.grid(5) {
+            let on = s.rests_on(p);
+            if on != [s.support.0.as_str()] {
+                let (rest, _) = s.rest_for(p);
+                return Err(self.err(
+                    "target.support",
+                    format!(
+                        "the payload set down below target {p} rests at z = {:.3} on {}, not on `{}` alone",
+                        rest.z,
+                        if on.is_empty() {
+                            "nothing".to_string()
+                        } else {
+                            on.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+                        },
+                        s.support.0
+                    ),
                 ));
             }
         }

@@ -269,3 +269,56 @@ fn the_success_table_is_validated_and_defaults_when_absent() {
         s.success
     );
 }
+
+/// Every shipped scenario names its support, and the payload's resting pose below its
+/// targets lies on it, the payload's radius above its top (bed top z = 1.2, ground z = 0),
+/// 0.25 m below the approach point.
+#[test]
+fn every_shipped_target_rests_on_its_support() {
+    for path in toml_files(&repo_scenarios()) {
+        let s = Scenario::load(&path).unwrap();
+        let (top, name) = match s.task {
+            crane_core::TaskKind::Loading => (1.2, "bed"),
+            crane_core::TaskKind::Unloading => (0.0, "ground"),
+        };
+        assert_eq!(s.support.0, name, "{}", s.name);
+        for p in s.target.grid(3) {
+            let (rest, _) = s.rest_for(p);
+            assert!(
+                (rest.z - (top + s.payload.radius_m)).abs() < 1e-3,
+                "{}: {rest}",
+                s.name
+            );
+            assert!((p.z - rest.z - 0.25).abs() < 1e-3, "{}: {p} {rest}", s.name);
+            assert_eq!(s.rests_on(p), [name], "{}", s.name);
+        }
+    }
+}
+
+#[test]
+fn a_support_that_is_not_in_the_scene_is_refused() {
+    let (msg, _) = error_after_edit(|t| t.replace("support = \"ground\"", "support = \"roof\""));
+    assert_names(&msg, "target.support");
+    assert!(msg.contains("roof") && msg.contains("fence"), "{msg}");
+}
+
+/// A file without `target.support` takes what the payload rests on below the region's
+/// centre.
+#[test]
+fn a_file_without_a_support_takes_what_lies_below_the_target() {
+    let base = Scenario::shipped_dir().join("loading_fence.toml");
+    let text = std::fs::read_to_string(&base).unwrap();
+    let edited = text.replace("support = \"bed\"\n", "");
+    assert_ne!(edited, text);
+    let s = Scenario::from_toml(&edited, &Scenario::shipped_dir().join("no_support.toml")).unwrap();
+    assert_eq!(s.support.0, "bed");
+}
+
+/// A support the payload does not rest on below the targets is refused, naming what it
+/// would rest on.
+#[test]
+fn a_support_below_which_the_payload_does_not_rest_is_refused() {
+    let (msg, _) = error_after_edit(|t| t.replace("support = \"ground\"", "support = \"bed\""));
+    assert_names(&msg, "target.support");
+    assert!(msg.contains("`ground`"), "{msg}");
+}

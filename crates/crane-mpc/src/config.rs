@@ -143,6 +143,25 @@ pub struct ReferenceConfig {
     pub max_accel_m_s2: f64,
     /// Arc-length resolution of the time parameterisation (m) (default: 0.02).
     pub sample_m: f64,
+    /// The set-down ending's descent, from over the target straight down: its speed
+    /// until `set_down_final_m` above the touchdown (m/s) (default: 0.3).
+    pub set_down_approach_m_s: f64,
+    /// How far above the touchdown the descent slows to `set_down_speed_m_s` (m)
+    /// (default: 0.1).
+    pub set_down_final_m: f64,
+    /// The descent's speed over its last stretch, through the touchdown (m/s) (default:
+    /// 0.08, under half the default touchdown limit of 0.2 m/s, so that the MPC's
+    /// sideways corrections and the rope's bounce leave a margin).
+    pub set_down_speed_m_s: f64,
+    /// The descent's acceleration and deceleration (m/s^2) (default: 0.3).
+    pub set_down_accel_m_s2: f64,
+    /// How long the tip holds over the target before the descent, for the swing to
+    /// settle (s) (default: 1).
+    pub set_down_dwell_s: f64,
+    /// How far the descent lowers the tip below the tip that holds the payload at rest
+    /// on its support, so that the support carries the load and the sling goes slack (m)
+    /// (default: 0.2).
+    pub set_down_slack_m: f64,
 }
 
 impl Default for ReferenceConfig {
@@ -160,6 +179,12 @@ impl Default for ReferenceConfig {
             max_speed_m_s: 0.8,
             max_accel_m_s2: 0.25,
             sample_m: 0.02,
+            set_down_approach_m_s: 0.3,
+            set_down_final_m: 0.1,
+            set_down_speed_m_s: 0.08,
+            set_down_accel_m_s2: 0.3,
+            set_down_dwell_s: 1.0,
+            set_down_slack_m: 0.2,
         }
     }
 }
@@ -185,6 +210,24 @@ impl ReferenceConfig {
         check_range(t, "max_speed_m_s", self.max_speed_m_s, 0.0, 10.0)?;
         check_range(t, "max_accel_m_s2", self.max_accel_m_s2, 0.0, 10.0)?;
         check_range(t, "sample_m", self.sample_m, 0.0, 0.5)?;
+        check_range(
+            t,
+            "set_down_approach_m_s",
+            self.set_down_approach_m_s,
+            0.0,
+            2.0,
+        )?;
+        check_nonneg(t, "set_down_final_m", self.set_down_final_m)?;
+        check_range(t, "set_down_speed_m_s", self.set_down_speed_m_s, 0.0, 1.0)?;
+        check_range(
+            t,
+            "set_down_accel_m_s2",
+            self.set_down_accel_m_s2,
+            0.0,
+            10.0,
+        )?;
+        check_range(t, "set_down_slack_m", self.set_down_slack_m, 0.0, 1.0)?;
+        check_nonneg(t, "set_down_dwell_s", self.set_down_dwell_s)?;
         check_nonneg(t, "blend_m", self.blend_m)?;
         check_range(
             t,

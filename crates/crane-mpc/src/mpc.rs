@@ -43,7 +43,17 @@ struct Episode {
     poses: Vec<DVec3>,
     /// The swing estimator, where the scenario's swing is observed with noise.
     filter: Option<SwingFilter>,
+    /// With the set-down ending: the payload centre's height at rest on its support.
+    rest_z: Option<f64>,
+    /// The payload has come down onto its support in the set-down's descent: from then on
+    /// the tip follows the descent's reference directly, since a slack rope's swing is no
+    /// swing to suppress.
+    landed: bool,
 }
+
+/// How close above its resting height the payload counts as landed (m): within it, a
+/// column tilted by 1 degree touches its support with one end.
+const LANDED_M: f64 = 0.05;
 
 /// The swing-suppression MPC, a [`Controller`]: follows the reference plan given to
 /// [`Controller::reset`], or the operator's direct path when none is given.
@@ -157,7 +167,8 @@ impl Controller for MpcController {
             Some(p) => p.clone(),
             None => direct_path(task, &self.cfg.reference),
         };
-        let reference = Reference::from_plan(&s, &plan, start_tip, &self.cfg.reference)?;
+        let reference = Reference::from_plan(&s, &plan, start_tip, &self.cfg.reference)?
+            .with_ending(task, &self.cfg.reference);
         let model = SwingModel::from_scenario(&s);
         let filter = SwingFilter::for_scenario(&s, &model, self.cfg.estimator_accel_std);
         let theta_max = self
@@ -170,6 +181,8 @@ impl Controller for MpcController {
         let qp = MpcQp::new(&s.crane, &model, dt, theta_max, &joints, &self.cfg)
             .map_err(|e| CtrlError::Config(e.to_string()))?;
         let n = self.cfg.horizon;
+        let rest_z =
+            (s.success.ending == crane_core::Ending::SetDown).then(|| s.rest_for(task.target).0.z);
         self.ep = Some(Episode {
             scenario: s,
             model,
@@ -181,6 +194,8 @@ impl Controller for MpcController {
             window: vec![(DVec3::ZERO, DVec3::ZERO); n],
             poses: vec![DVec3::ZERO; n],
             filter,
+            rest_z,
+            landed: false,
         });
         Ok(())
     }
@@ -194,6 +209,16 @@ impl Controller for MpcController {
         let s = Arc::clone(&ep.scenario);
         let dt = s.limits.control_period_s;
         let n = self.cfg.horizon;
+        let descending = ep
+            .reference
+            .descent_from_s()
+            .is_some_and(|t0| obs.time_s >= t0);
+        ep.landed |= descending && ep.rest_z.is_some_and(|z| obs.payload_pos.z <= z + LANDED_M);
+        if ep.landed {
+            let goal = ep.reference.at(obs.time_s + dt).pos;
+            self.ep = Some(ep);
+            return Action::TipTarget(goal);
+        }
         let state = Self::state(&mut ep, obs);
         for k in 0..n {
             let r = ep.reference.at(obs.time_s + dt * (k + 1) as f64);
@@ -244,8 +269,18 @@ impl Controller for MpcController {
         let dt_sub = dt / f64::from(substeps);
         let targets =
             targets_for_speeds(&s.crane, &obs.joints, obs.joint_vel, want, substeps, dt_sub);
+        let mut tip = s.crane.tip(&targets);
+        // In the set-down's descent the tip's height follows the reference, as a
+        // crane lowers a load at a set speed; the MPC keeps the swing in check across.
+        if ep
+            .reference
+            .descent_from_s()
+            .is_some_and(|t0| obs.time_s + dt > t0)
+        {
+            tip.z = ep.reference.at(obs.time_s + dt).pos.z;
+        }
         self.ep = Some(ep);
-        Action::TipTarget(s.crane.tip(&targets))
+        Action::TipTarget(tip)
     }
 
     fn stats(&self) -> ControllerStats {

@@ -2,7 +2,7 @@
 //! any waypoint path time-parameterised under the crane's speed and acceleration
 //! limits.
 
-use crane_core::{CraneSpec, CtrlError, DVec3, Plan, Scenario, SceneKind, Task};
+use crane_core::{CraneSpec, CtrlError, DVec3, Ending, Plan, Scenario, SceneKind, Task};
 
 use crate::config::{ReferenceConfig, Timing};
 use crate::kin::inverse_jacobian;
@@ -112,6 +112,8 @@ pub struct Reference {
     times: Vec<f64>,
     /// Speed at each node (m/s).
     speeds: Vec<f64>,
+    /// When the set-down's descent begins (s), where the reference has one.
+    descent_from_s: Option<f64>,
 }
 
 impl Reference {
@@ -243,6 +245,7 @@ impl Reference {
             nodes,
             times,
             speeds,
+            descent_from_s: None,
         }
     }
 
@@ -267,6 +270,71 @@ impl Reference {
         }
         w.extend_from_slice(&plan.waypoints);
         Reference::new(s, &w, cfg)
+    }
+
+    /// The reference of a lift with the set-down ending when `task` has it: from the
+    /// goal (the tip over the target, at rest), after `cfg.set_down_dwell_s` there,
+    /// straight down at `cfg.set_down_approach_m_s` to `cfg.set_down_final_m` above the
+    /// tip that holds the payload on its support, then at `cfg.set_down_speed_m_s` on
+    /// to `cfg.set_down_slack_m` below it, where it ends at rest; the speed changes at
+    /// `cfg.set_down_accel_m_s2`. Unchanged for the hover ending.
+    pub fn with_ending(mut self, task: &Task, cfg: &ReferenceConfig) -> Reference {
+        let s = &task.scenario;
+        if s.success.ending != Ending::SetDown {
+            return self;
+        }
+        let (rest, _) = s.rest_for(task.target);
+        let top = self.goal();
+        let contact = s.tip_for(rest).z;
+        let bottom = contact - cfg.set_down_slack_m;
+        let len = top.z - bottom;
+        if len <= 1e-6 {
+            return self;
+        }
+        let slow_from = (top.z - (contact + cfg.set_down_final_m)).max(0.0);
+        let a = cfg.set_down_accel_m_s2;
+        let n = (len / cfg.sample_m).ceil().max(2.0) as usize;
+        let ds = len / n as f64;
+        // The fastest profile under the two speed caps and the acceleration, from rest
+        // to rest (forward and backward passes).
+        let mut v: Vec<f64> = (0..=n)
+            .map(|i| {
+                let d = len * i as f64 / n as f64;
+                if d < slow_from - 1e-9 {
+                    cfg.set_down_approach_m_s
+                } else {
+                    cfg.set_down_speed_m_s
+                }
+            })
+            .collect();
+        v[0] = 0.0;
+        v[n] = 0.0;
+        for i in 0..n {
+            v[i + 1] = v[i + 1].min((v[i] * v[i] + 2.0 * a * ds).sqrt());
+        }
+        for i in (0..n).rev() {
+            v[i] = v[i].min((v[i + 1] * v[i + 1] + 2.0 * a * ds).sqrt());
+        }
+        let mut t = self.duration_s() + cfg.set_down_dwell_s;
+        self.descent_from_s = Some(t);
+        if cfg.set_down_dwell_s > 0.0 {
+            self.nodes.push(top);
+            self.times.push(t);
+            self.speeds.push(0.0);
+        }
+        for i in 1..=n {
+            t += 2.0 * ds / (v[i - 1] + v[i]).max(1e-9);
+            self.nodes
+                .push(top - DVec3::Z * (len * i as f64 / n as f64));
+            self.times.push(t);
+            self.speeds.push(v[i]);
+        }
+        self
+    }
+
+    /// When the set-down's descent begins (s from the start), for a reference with one.
+    pub fn descent_from_s(&self) -> Option<f64> {
+        self.descent_from_s
     }
 
     /// Time from the start to the goal (s).

@@ -56,12 +56,10 @@ impl Controller for Tracker {
             None => direct_path(task, &self.cfg.reference),
         };
         let start_tip = s.tip_for(s.payload.start);
-        self.reference = Some(Reference::from_plan(
-            s,
-            &plan,
-            start_tip,
-            &self.cfg.reference,
-        )?);
+        self.reference = Some(
+            Reference::from_plan(s, &plan, start_tip, &self.cfg.reference)?
+                .with_ending(task, &self.cfg.reference),
+        );
         self.shaper = Shaper::for_scenario(self.cfg.shaper, s);
         self.dt = s.limits.control_period_s;
         Ok(())

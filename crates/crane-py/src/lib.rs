@@ -545,7 +545,7 @@ impl Controller for PyPolicy {
 /// and `summary.csv` as `bench-planners` writes them; with `out`, writes both there.
 #[pyfunction(name = "bench")]
 #[pyo3(signature = (scenario, planners = None, policy = None, policy_name = "python",
-    layout = "paper", episodes = None, seed = None, threads = None, criterion = "place",
+    layout = "paper", episodes = None, seed = None, threads = None, criterion = "set-down",
     overrides = Vec::new(), out = None))]
 #[allow(clippy::too_many_arguments)]
 fn run_bench(
@@ -609,7 +609,11 @@ fn run_bench(
             error: None,
             stats: ControllerStats::default(),
         };
-        let mut env = SubEnv::new(Arc::clone(&s), layout)?.env;
+        let mut env = SubEnv::new(
+            crane_bench::run::with_ending(&s, criterion.ending()),
+            layout,
+        )?
+        .env;
         for e in 0..cfg.episodes {
             let rec = controller_episode(&mut env, &mut ctrl, policy_name, e, &cfg);
             if let Some(err) = ctrl.error.take() {
@@ -664,7 +668,7 @@ impl Controller for Recorder<'_> {
 
 /// The boom-tip increments (an `(steps, 3)` list) that registered `planner`'s
 /// controller commanded in episode `episode` of `scenario` (its base seed or `seed`),
-/// run as the harness runs it (placement window included), with the episode's outcome
+/// run as the harness runs it by default (the set-down ending), with the episode's outcome
 /// label. A tip target is given as the increment from the observed tip: the same
 /// command where it lies within the step limit (exact for the tracking controllers).
 #[pyfunction]
@@ -677,7 +681,10 @@ fn planner_actions(
     seed: Option<u64>,
     overrides: Vec<String>,
 ) -> PyResult<(Vec<[f64; 3]>, String)> {
-    let s = sub::scenario(scenario, &overrides)?;
+    let s = crane_bench::run::with_ending(
+        &sub::scenario(scenario, &overrides)?,
+        Criterion::default().ending(),
+    );
     let registry = Registry::builtin();
     let names = [planner.to_string()];
     let scenarios = [Arc::clone(&s)];

@@ -161,14 +161,15 @@ def test_a_python_policy_replaying_rrt_track_gets_its_outcome():
         "target_x_m",
         "target_y_m",
         "reached",
-        "placed",
+        "set_down",
+        "touchdown_time_s",
+        "set_down_error_m",
         "steps",
         "time_s",
         "path_m",
         "max_swing_deg",
         "rms_swing_deg",
         "final_error_m",
-        "settle_error_m",
     ]:
         assert rust[col] == py[col], col
 

@@ -61,8 +61,45 @@ pub struct Step {
     pub info: StepInfo,
 }
 
+/// A contact of the payload with its support after lift-off.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Touch {
+    /// When (s since the reset).
+    pub time_s: f64,
+    /// The payload's landing speed: the fastest its centre came down over one control
+    /// period within the last [`LANDING_PERIODS`] before the contact was seen (m/s). The
+    /// speed at which the load is lowered onto its support: the solver holds a payload
+    /// that comes down slowly a hair above the support before the contact shows, so the
+    /// look back spans that wait; the
+    /// solver's speculative contact, which slows the payload in the substep that
+    /// touches, is left out, and the few-hertz bounce of the rope's joints, millimetres
+    /// at up to a decimetre per second, averages out of it.
+    pub speed_m_s: f64,
+    /// How far the payload's centre was outside the target region's rectangle,
+    /// horizontally (m; 0 inside).
+    pub outside_m: f64,
+    /// How far below the support's top under the target the contact was (m; 0 at or
+    /// above it): a payload that meets the support's side rather than landing on it.
+    pub below_top_m: f64,
+}
+
+/// Control periods before a contact with the support over which the landing speed is
+/// taken ([`Touch::speed_m_s`]).
+pub const LANDING_PERIODS: u32 = 3;
+
+/// A contact lower than this below the support's top under the target is not a landing
+/// on it (m).
+pub const SUPPORT_TOP_TOL_M: f64 = 0.02;
+
 /// Height above its start at which the payload counts as lifted off (m).
 const LIFT_OFF_M: f64 = 0.05;
+
+/// Horizontal distance of `p` from the target region's rectangle (0 inside).
+fn outside_region(r: &crane_core::TargetRegion, p: DVec3) -> f64 {
+    let dx = ((p.x - r.center.x).abs() - r.half_extents[0]).max(0.0);
+    let dy = ((p.y - r.center.y).abs() - r.half_extents[1]).max(0.0);
+    dx.hypot(dy)
+}
 
 /// The boom tip above `task`'s target must be within the crane's reach.
 fn check_reachable(s: &Scenario, task: &Task) -> Result<(), SimError> {
@@ -105,6 +142,17 @@ pub struct Env {
     settling: bool,
     /// Where the collision that ended the episode touched (world, m).
     contact_point: Option<DVec3>,
+    /// The payload's first touchdown on its support, once it has touched down.
+    touchdown: Option<Touch>,
+    /// The height of the support's top under the target: the bottom of the payload at its
+    /// resting pose (m).
+    support_top_z: f64,
+    /// The payload's motion before each physics substep of the last
+    /// [`LANDING_PERIODS`] control periods, oldest first.
+    recent_motion: VecDeque<crate::world::PayloadMotion>,
+    /// The contact with the support that was too fast or outside the target region,
+    /// when one ended the episode.
+    impact: Option<Touch>,
 }
 
 impl Env {
@@ -138,6 +186,10 @@ impl Env {
             noise: None,
             settling: false,
             contact_point: None,
+            touchdown: None,
+            support_top_z: f64::NEG_INFINITY,
+            recent_motion: VecDeque::new(),
+            impact: None,
         };
         env.start(task, &q);
         Ok(env)
@@ -190,6 +242,10 @@ impl Env {
         self.done = None;
         self.settling = false;
         self.contact_point = None;
+        self.touchdown = None;
+        self.support_top_z = s.rest_for(self.task.target).0.z - s.payload.radius_m;
+        self.impact = None;
+        self.recent_motion.clear();
         self.measure();
     }
 
@@ -276,6 +332,10 @@ impl Env {
                 w.advance(dt);
                 self.world.apply_wind(w, &s);
             }
+            if self.recent_motion.len() == (LANDING_PERIODS * substeps) as usize {
+                self.recent_motion.pop_front();
+            }
+            self.recent_motion.push_back(self.world.payload_motion());
             self.world.step();
             self.time_s += dt;
             let tip = self.world.tip();
@@ -287,13 +347,46 @@ impl Env {
             }
             let payload_z = self.world.pos(self.world.payload).z;
             self.lifted |= payload_z > s.payload.start.z + LIFT_OFF_M;
-            if let Some(c) = self.world.first_contact(!self.lifted) {
+            if let Some(c) = self.world.first_contact(!self.lifted, self.lifted) {
                 outcome = Some(Outcome::Collision {
                     with: c.with.to_string(),
                     by: c.by.to_string(),
                 });
                 self.contact_point = Some(c.point);
                 break;
+            }
+            if self.lifted
+                && let Some((point, touching)) = self.world.support_contact()
+            {
+                // The fastest descent of the payload's centre over one control period
+                // within the last LANDING_PERIODS.
+                let k = substeps as usize;
+                let z: Vec<f64> = self.recent_motion.iter().map(|m| m.com.z).collect();
+                let speed = (k..z.len())
+                    .map(|i| (z[i - k] - z[i]).max(0.0) / (k as f64 * dt))
+                    .fold(0.0, f64::max);
+                let touch = Touch {
+                    time_s: self.time_s,
+                    speed_m_s: speed,
+                    outside_m: outside_region(&s.target, self.world.pos(self.world.payload)),
+                    below_top_m: (self.support_top_z - point.z).max(0.0),
+                };
+                let ok = touch.speed_m_s <= s.success.max_touchdown_speed_m_s
+                    && touch.outside_m <= s.success.placement_tol_m
+                    && touch.below_top_m <= SUPPORT_TOP_TOL_M;
+                if ok {
+                    self.touchdown.get_or_insert(touch);
+                } else if touching {
+                    // Only an actual contact is a collision: within the landing gap but
+                    // not on the support, nothing has happened yet.
+                    outcome = Some(Outcome::Collision {
+                        with: self.world.support_name().to_string(),
+                        by: "payload".to_string(),
+                    });
+                    self.contact_point = Some(point);
+                    self.impact = Some(touch);
+                    break;
+                }
             }
             let swing = self.swing();
             info.max_swing_rad = info.max_swing_rad.max(swing.angle_rad);
@@ -358,6 +451,25 @@ impl Env {
     /// (world, m); `None` while no collision has ended it.
     pub fn contact_point(&self) -> Option<DVec3> {
         self.contact_point
+    }
+
+    /// The payload's first touchdown on its support (a slow contact over the target
+    /// region after lift-off), once it has touched down.
+    pub fn touchdown(&self) -> Option<Touch> {
+        self.touchdown
+    }
+
+    /// The contact with the support that ended the episode as a collision (too fast, or
+    /// outside the target region), if one did.
+    pub fn impact(&self) -> Option<Touch> {
+        self.impact
+    }
+
+    /// The sling's pull on the payload over its weight, in the last physics step: about
+    /// 1 while it hangs still, about 0 once its support carries it.
+    pub fn sling_tension(&self) -> f64 {
+        let s = &self.scenario;
+        self.world.sling_pull_n() / (s.payload.mass_kg * 9.81)
     }
 
     /// The payload body's orientation: the column's axis is its local x.

@@ -55,12 +55,12 @@ pub mod probe;
 mod runner;
 mod world;
 
-pub use env::{Env, SimError, Step, StepInfo};
+pub use env::{Env, SUPPORT_TOP_TOL_M, SimError, Step, StepInfo, Touch};
 pub use runner::{
-    EpisodeMetrics, EpisodeSummary, Placement, RunOptions, TraceRow, TraceSample, run_episode,
-    run_task,
+    EpisodeMetrics, EpisodeSummary, Placement, RunOptions, SetDown, TraceRow, TraceSample,
+    run_episode, run_task,
 };
-pub use world::{Contact, CraneWorld, LoadPart};
+pub use world::{Contact, CraneWorld, LoadPart, PayloadMotion};
 
 /// Physics settings of the simulation (not part of the task: they do not change what
 /// is simulated, only how accurately and how fast).

@@ -3,9 +3,9 @@
 
 use std::time::Instant;
 
-use crane_core::{Controller, DQuat, DVec3, JointPos, Outcome, Plan, SceneItem};
+use crane_core::{Controller, DQuat, DVec3, Ending, JointPos, Outcome, Plan, SceneItem};
 
-use crate::env::Env;
+use crate::env::{Env, Touch};
 
 /// One sample of an episode's trace (for plots).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,7 +60,9 @@ pub struct TraceRow {
     pub warning: bool,
     /// Distance from the payload centre to the target (m).
     pub distance_m: f64,
-    /// In the placement window after the first reach.
+    /// The sling's pull on the payload over its weight ([`Env::sling_tension`]).
+    pub sling_tension: f64,
+    /// In the window after the first reach (placement or set-down).
     pub settling: bool,
 }
 
@@ -81,6 +83,7 @@ impl TraceRow {
             swing_xy_deg: [s.swing.x_rad.to_degrees(), s.swing.y_rad.to_degrees()],
             warning: s.warning,
             distance_m: s.distance_m,
+            sling_tension: env.sling_tension(),
             settling,
         }
     }
@@ -104,6 +107,30 @@ pub struct Placement {
     pub residual_swing_deg: f64,
     /// Payload speed at the end: its displacement over the last [`SPEED_WINDOW_S`] over
     /// that time (m/s).
+    pub payload_speed_m_s: f64,
+    /// What ended the window early (a collision, the swing limit), if anything.
+    pub ended_by: Option<Outcome>,
+}
+
+/// The set-down window after the payload reached the target (the set-down ending,
+/// `crane_core::Ending::SetDown`): how the payload touched down and whether it came to
+/// rest on its support (`crane_core::SuccessSpec`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetDown {
+    /// At the end of the window the payload rested on its support within the set-down
+    /// limits, after a touchdown, and nothing ended the window early.
+    pub set_down: bool,
+    /// The first time from which the payload rested within the limits to the end of the
+    /// window: the end of the lift's cycle (s since reset; none when not set down).
+    pub time_s: Option<f64>,
+    /// The first touchdown on the support, if it touched down.
+    pub touchdown: Option<Touch>,
+    /// Distance from the payload centre to its resting pose below the target at the end
+    /// (m).
+    pub error_m: f64,
+    /// The sling's pull on the payload over its weight at the end.
+    pub tension: f64,
+    /// Payload speed at the end, as [`Placement::payload_speed_m_s`] (m/s).
     pub payload_speed_m_s: f64,
     /// What ended the window early (a collision, the swing limit), if anything.
     pub ended_by: Option<Outcome>,
@@ -188,8 +215,14 @@ pub struct EpisodeSummary {
     /// What was measured.
     pub metrics: EpisodeMetrics,
     /// The placement window, for an episode that reached the target with
-    /// [`RunOptions::settle`] on.
+    /// [`RunOptions::settle`] on and the hover ending.
     pub placement: Option<Placement>,
+    /// The set-down window, for an episode that reached the target with
+    /// [`RunOptions::settle`] on and the set-down ending.
+    pub set_down: Option<SetDown>,
+    /// The contact with the support that ended the episode as a collision (too fast, or
+    /// outside the target region), if one did.
+    pub impact: Option<Touch>,
     /// Control steps up to the end or the first reach in which the swing passed the
     /// plan's swing envelope (`Plan::swing_envelope_deg`); `None` when the plan assumes
     /// none.
@@ -211,6 +244,8 @@ impl EpisodeSummary {
             metrics: EpisodeMetrics::before_start(final_error_m),
             envelope_exceeded_steps: None,
             placement: None,
+            set_down: None,
+            impact: None,
             trace: Vec::new(),
             rows: Vec::new(),
             contact_point: None,
@@ -311,13 +346,44 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
     s.metrics.rms_swing_deg = (sum_sq / f64::from(s.metrics.steps.max(1))).sqrt();
     let mut decisions = s.metrics.steps;
     if opts.settle && env.continue_after_reach() {
-        let (p, steps, us) = settle(env, ctrl, (obs, state), opts, (&mut s.trace, &mut s.rows));
-        decisions += steps;
-        act_total_us += us.0;
-        s.metrics.act_us_max = s.metrics.act_us_max.max(us.1);
-        s.metrics.residual_swing_deg = p.residual_swing_deg;
-        s.metrics.final_error_m = p.error_m;
-        s.placement = Some(p);
+        let ending = env.scenario().success.ending;
+        let w = match ending {
+            Ending::Hover => settle(env, ctrl, (obs, state), opts, (&mut s.trace, &mut s.rows)),
+            Ending::SetDown => set_down(env, ctrl, (obs, state), opts, (&mut s.trace, &mut s.rows)),
+        };
+        decisions += w.taken;
+        act_total_us += w.total_us;
+        s.metrics.act_us_max = s.metrics.act_us_max.max(w.max_us);
+        s.metrics.residual_swing_deg = w.state.swing.angle_rad.to_degrees();
+        s.metrics.final_error_m = w.state.distance_m;
+        let speed = w.speed();
+        match ending {
+            Ending::Hover => {
+                let placed = w.ended_by.is_none() && w.since.is_some();
+                s.placement = Some(Placement {
+                    placed,
+                    time_s: if placed { w.since } else { None },
+                    error_m: w.state.distance_m,
+                    residual_swing_deg: w.state.swing.angle_rad.to_degrees(),
+                    payload_speed_m_s: speed,
+                    ended_by: w.ended_by,
+                });
+            }
+            Ending::SetDown => {
+                let touchdown = env.touchdown();
+                let ok = w.ended_by.is_none() && touchdown.is_some() && w.since.is_some();
+                let (rest, _) = env.scenario().rest_for(env.task().target);
+                s.set_down = Some(SetDown {
+                    set_down: ok,
+                    time_s: if ok { w.since } else { None },
+                    touchdown,
+                    error_m: (w.state.payload_pos - rest).length(),
+                    tension: env.sling_tension(),
+                    payload_speed_m_s: speed,
+                    ended_by: w.ended_by,
+                });
+            }
+        }
     } else {
         if opts.trace {
             s.trace.push(TraceSample::of(&state));
@@ -327,46 +393,72 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
         }
     }
     s.contact_point = env.contact_point();
+    s.impact = env.impact();
     s.metrics.act_us_mean = act_total_us / f64::from(decisions.max(1));
     s.metrics.fallbacks = ctrl.stats().fallbacks;
     s
 }
 
-/// The placement window after the payload reached the target (`(observed, true)` states
-/// there): the controller acts for `success.settle_s` more on what it observes, the
-/// placement is judged on the true state; returns the placement, the steps taken and the
-/// decisions' total and largest wall time (us).
-fn settle(
+/// How a window after the first reach went.
+struct Window {
+    /// The first time from which the payload stayed within the window's limits to its
+    /// end (none when it did not end within them).
+    since: Option<f64>,
+    /// What ended the window early, if anything.
+    ended_by: Option<Outcome>,
+    /// The true state at the end.
+    state: crane_core::Observation,
+    /// The payload centre at every step of the window, the reach's included.
+    history: Vec<DVec3>,
+    /// The control period (s).
+    period: f64,
+    /// Steps taken, and the decisions' total and largest wall time (us).
+    taken: u32,
+    total_us: f64,
+    max_us: f64,
+}
+
+impl Window {
+    /// The payload's speed at the end: its displacement over the last
+    /// [`SPEED_WINDOW_S`] (or what there is of it) over that time; the rope's links
+    /// bounce by millimetres at a few hertz, which an instantaneous velocity would count
+    /// as motion.
+    fn speed(&self) -> f64 {
+        speed_over(&self.history, self.period)
+    }
+}
+
+fn speed_over(h: &[DVec3], period: f64) -> f64 {
+    let span = ((SPEED_WINDOW_S / period).round() as usize).max(1);
+    let k = span.min(h.len().saturating_sub(1));
+    if k == 0 {
+        0.0
+    } else {
+        (h[h.len() - 1] - h[h.len() - 1 - k]).length() / (k as f64 * period)
+    }
+}
+
+/// Runs the controller after the reach (`(observed, true)` states there) for at most
+/// `max_steps` steps, or until `judge` says the window is over; `judge` also says
+/// whether the payload is within the window's limits after each step (the env, the true
+/// state and the payload's history given).
+#[allow(clippy::type_complexity)]
+fn run_window(
     env: &mut Env,
     ctrl: &mut dyn Controller,
     (mut obs, mut state): (crane_core::Observation, crane_core::Observation),
     opts: RunOptions,
     (trace, rows): (&mut Vec<TraceSample>, &mut Vec<TraceRow>),
-) -> (Placement, u32, (f64, f64)) {
-    let spec = env.scenario().success;
+    max_steps: u32,
+    judge: &mut dyn FnMut(&Env, &crane_core::Observation, &[DVec3]) -> (bool, bool),
+) -> Window {
     let period = env.scenario().limits.control_period_s;
-    let steps = (spec.settle_s / period - 1e-9).ceil().max(1.0) as u32;
-    // The payload's speed is its displacement over the last second (or what there is of
-    // it) over that time: the rope's links bounce by millimetres at a few hertz, which an
-    // instantaneous velocity would count as motion.
-    let span = ((SPEED_WINDOW_S / period).round() as usize).max(1);
     let mut history = vec![state.payload_pos];
-    let speed = |h: &[DVec3]| {
-        let k = span.min(h.len() - 1);
-        if k == 0 {
-            0.0
-        } else {
-            (h[h.len() - 1] - h[h.len() - 1 - k]).length() / (k as f64 * period)
-        }
-    };
-    let within = |o: &crane_core::Observation, h: &[DVec3]| {
-        spec.holds(o.distance_m, o.swing.angle_rad.to_degrees(), speed(h))
-    };
-    let mut since = within(&state, &history).then_some(state.time_s);
+    let mut since = judge(env, &state, &history).0.then_some(state.time_s);
     let (mut total_us, mut max_us) = (0.0, 0.0f64);
     let mut ended_by = None;
     let mut taken = 0;
-    for k in 0..steps {
+    for k in 0..max_steps {
         if opts.trace {
             trace.push(TraceSample::of(&state));
         }
@@ -383,13 +475,17 @@ fn settle(
         obs = st.obs;
         state = st.state;
         history.push(state.payload_pos);
-        since = if within(&state, &history) {
+        let (within, over) = judge(env, &state, &history);
+        since = if within {
             since.or(Some(state.time_s))
         } else {
             None
         };
         if let Some(o) = st.terminated {
             ended_by = Some(o);
+            break;
+        }
+        if over {
             break;
         }
     }
@@ -399,16 +495,86 @@ fn settle(
     if opts.rows {
         rows.push(TraceRow::of(env, true));
     }
-    let placed = ended_by.is_none() && since.is_some();
-    let p = Placement {
-        placed,
-        time_s: if placed { since } else { None },
-        error_m: state.distance_m,
-        residual_swing_deg: state.swing.angle_rad.to_degrees(),
-        payload_speed_m_s: speed(&history),
+    Window {
+        since,
         ended_by,
+        state,
+        history,
+        period,
+        taken,
+        total_us,
+        max_us,
+    }
+}
+
+/// The placement window: the controller acts for `success.settle_s` more on what it
+/// observes; the placement is judged on the true state.
+fn settle(
+    env: &mut Env,
+    ctrl: &mut dyn Controller,
+    start: (crane_core::Observation, crane_core::Observation),
+    opts: RunOptions,
+    out: (&mut Vec<TraceSample>, &mut Vec<TraceRow>),
+) -> Window {
+    let spec = env.scenario().success;
+    let period = env.scenario().limits.control_period_s;
+    let steps = (spec.settle_s / period - 1e-9).ceil().max(1.0) as u32;
+    let mut judge = |_: &Env, o: &crane_core::Observation, h: &[DVec3]| {
+        let within = spec.holds(
+            o.distance_m,
+            o.swing.angle_rad.to_degrees(),
+            speed_over(h, period),
+        );
+        (within, false)
     };
-    (p, taken, (total_us, max_us))
+    run_window(env, ctrl, start, opts, out, steps, &mut judge)
+}
+
+/// The set-down window: the controller acts until the payload touches its support (at
+/// most `success.set_down_window_s`), then for `success.settle_s` more; the payload
+/// rests as [`crane_core::SuccessSpec::rests`] says.
+fn set_down(
+    env: &mut Env,
+    ctrl: &mut dyn Controller,
+    start: (crane_core::Observation, crane_core::Observation),
+    opts: RunOptions,
+    out: (&mut Vec<TraceSample>, &mut Vec<TraceRow>),
+) -> Window {
+    let s = std::sync::Arc::clone(env.scenario());
+    let spec = s.success;
+    let period = s.limits.control_period_s;
+    let (rest, yaw) = s.rest_for(env.task().target);
+    let reach_t = start.1.time_s;
+    let steps = ((spec.set_down_window_s + spec.settle_s) / period - 1e-9)
+        .ceil()
+        .max(1.0) as u32;
+    let mut judge = |env: &Env, o: &crane_core::Observation, h: &[DVec3]| {
+        let touchdown = env.touchdown();
+        let over = match touchdown {
+            Some(t) => o.time_s >= t.time_s + spec.settle_s - 1e-9,
+            None => o.time_s >= reach_t + spec.set_down_window_s - 1e-9,
+        };
+        let yaw_err = if s.target.yaw_rad.is_some() {
+            let axis = env.payload_rotation() * DVec3::X;
+            let d = (axis.y.atan2(axis.x) - yaw).rem_euclid(std::f64::consts::PI);
+            d.min(std::f64::consts::PI - d).to_degrees()
+        } else {
+            0.0
+        };
+        let within = touchdown.is_some()
+            && spec.rests(
+                &crane_core::Rest {
+                    distance_m: (o.payload_pos - rest).length(),
+                    yaw_err_deg: yaw_err,
+                    speed_m_s: speed_over(h, period),
+                    tension: env.sling_tension(),
+                    tip_offset_m: (o.tip_pos - rest).truncate().length(),
+                },
+                s.rope.length_m,
+            );
+        (within, over)
+    };
+    run_window(env, ctrl, start, opts, out, steps, &mut judge)
 }
 
 /// Convenience for tests and tools: resets `env` to `task`, resets `ctrl` with `plan`,

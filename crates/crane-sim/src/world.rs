@@ -58,6 +58,29 @@ pub struct Contact<'a> {
     pub point: DVec3,
 }
 
+/// The gap within which the payload counts as landing on its support (m): a landing is
+/// judged as it meets the support, before the solver's contact has slowed it; only an
+/// actual contact can be a collision.
+pub const SUPPORT_GAP_M: f32 = 0.005;
+
+/// The payload's rigid motion at one instant (world, SI units).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PayloadMotion {
+    /// Centre of mass (m).
+    pub com: DVec3,
+    /// Linear velocity of the centre of mass (m/s).
+    pub linvel: DVec3,
+    /// Angular velocity (rad/s).
+    pub angvel: DVec3,
+}
+
+impl PayloadMotion {
+    /// The velocity of the payload's material point at `point` (m/s).
+    pub fn point_vel(&self, point: DVec3) -> DVec3 {
+        self.linvel + self.angvel.cross(point - self.com)
+    }
+}
+
 /// The rapier world of one episode and the handles of its parts.
 pub struct CraneWorld {
     /// Sets and pipeline (public for inspection and tests).
@@ -81,6 +104,9 @@ pub struct CraneWorld {
     pub names: Vec<String>,
     /// `user_data` of the start surface (contact allowed until lift-off).
     pub start_surface: u128,
+    /// `user_data` of the target's support (the payload's contacts with it are judged
+    /// as touchdowns, [`CraneWorld::support_contact`]).
+    pub support: u128,
     /// Link length of the rope (m).
     pub link_m: f64,
     /// Extension-frame x of the tip (m).
@@ -121,10 +147,14 @@ impl CraneWorld {
         let everything = scenario.lidar.sees == crane_core::LidarSees::Everything;
         // Static scene: one fixed collider per item.
         let mut start_surface = u128::MAX;
+        let mut support = u128::MAX;
         for item in &scenario.scene.items {
             let id = name_id(&mut names, &item.name);
             if item.name == scenario.start_surface.0 {
                 start_surface = id;
+            }
+            if item.name == scenario.support.0 {
+                support = id;
             }
             let mut member = if item.lidar_visible || everything {
                 groups::STATIC | groups::LIDAR
@@ -299,6 +329,7 @@ impl CraneWorld {
             crane_colliders,
             names,
             start_surface,
+            support,
             link_m,
             tip_local_x,
             stepped: false,
@@ -347,17 +378,19 @@ impl CraneWorld {
     /// The first contact of rope, hook or payload with anything, or of the crane's
     /// structure with an obstacle or the environment: `(what was touched, the part that
     /// touched it)`. Contacts with the start surface are ignored while `allow_start` is
-    /// set.
-    pub fn first_contact(&self, allow_start: bool) -> Option<Contact<'_>> {
+    /// set, and the payload's contacts with the support while `allow_support` is (they
+    /// are judged by [`CraneWorld::support_contact`]).
+    pub fn first_contact(&self, allow_start: bool, allow_support: bool) -> Option<Contact<'_>> {
         let name = |id: u128| {
             self.names
                 .get(id as usize)
                 .map_or("unknown", |s| s.as_str())
         };
         for (c, part) in &self.load_colliders {
-            if let Some((id, point)) =
-                self.touching(*c, |id| !(allow_start && id == self.start_surface))
-            {
+            let skip_support = allow_support && *part == LoadPart::Payload;
+            if let Some((id, point)) = self.touching(*c, |id| {
+                !(allow_start && id == self.start_surface || skip_support && id == self.support)
+            }) {
                 return Some(Contact {
                     with: name(id),
                     by: part.name(),
@@ -378,9 +411,81 @@ impl CraneWorld {
         None
     }
 
+    /// The deepest point of the payload's contact with the support (world, m) and
+    /// whether they touch (otherwise they are within [`SUPPORT_GAP_M`]), if either.
+    pub fn support_contact(&self) -> Option<(DVec3, bool)> {
+        let (c, _) = self
+            .load_colliders
+            .iter()
+            .find(|(_, p)| *p == LoadPart::Payload)?;
+        self.within_gap(*c, SUPPORT_GAP_M, |id| id == self.support)
+            .map(|(_, p, dist)| (p, dist <= 0.0))
+    }
+
+    /// The name of the support.
+    pub fn support_name(&self) -> &str {
+        self.names
+            .get(self.support as usize)
+            .map_or("unknown", |s| s.as_str())
+    }
+
+    /// The payload's motion now: its centre of mass, linear and angular velocity.
+    pub fn payload_motion(&self) -> PayloadMotion {
+        let b = &self.world.bodies[self.payload];
+        PayloadMotion {
+            com: b.center_of_mass().as_dvec3(),
+            linvel: b.linvel().as_dvec3(),
+            angvel: b.angvel().as_dvec3(),
+        }
+    }
+
+    /// The sling's pull on the payload in the last physics step: the vertical component
+    /// of the force of the hook-payload joint on the payload (N, upward positive; its
+    /// weight when it hangs still, about 0 when its support carries it).
+    pub fn sling_pull_n(&self) -> f64 {
+        let Some(j) = self
+            .joints
+            .last()
+            .and_then(|h| self.world.impulse_joints.get(*h))
+        else {
+            return 0.0;
+        };
+        // The impulse written back is the last solver substep's.
+        let ip = &self.world.integration_parameters;
+        let dt = f64::from(ip.dt) / ip.num_solver_iterations.max(1) as f64;
+        // The joint's impulse is in its first body's (the hook's) frame and acts on the
+        // second body (the payload) with this sign.
+        let i = j.impulses;
+        let frame1 = *self.world.bodies[self.hook].rotation() * j.data.local_frame1.rotation;
+        let world = frame1 * Vector::new(i[0], i[1], i[2]);
+        -f64::from(world.z) / dt
+    }
+
     /// The `user_data` of a collider in contact with `c` that `keep` accepts, and the
     /// deepest contact point on `c` (world, m).
     fn touching(&self, c: ColliderHandle, keep: impl Fn(u128) -> bool) -> Option<(u128, DVec3)> {
+        self.within(c, 0.0, keep)
+    }
+
+    /// [`Self::touching`] for contacts closer than `gap` (m): the solver's speculative
+    /// contacts hold a body that comes down slowly a hair above what it lands on, so a
+    /// landing is seen within a small gap, before the solver has slowed the body.
+    fn within(
+        &self,
+        c: ColliderHandle,
+        gap: f32,
+        keep: impl Fn(u128) -> bool,
+    ) -> Option<(u128, DVec3)> {
+        self.within_gap(c, gap, keep).map(|(id, p, _)| (id, p))
+    }
+
+    /// [`Self::within`] with the contact's distance (m; at most 0 when touching).
+    fn within_gap(
+        &self,
+        c: ColliderHandle,
+        gap: f32,
+        keep: impl Fn(u128) -> bool,
+    ) -> Option<(u128, DVec3, f32)> {
         for pair in self.world.contact_pairs_with(c) {
             if !pair.has_any_active_contact() {
                 continue;
@@ -388,7 +493,7 @@ impl CraneWorld {
             let Some((_, contact)) = pair.find_deepest_contact() else {
                 continue;
             };
-            if contact.dist > 0.0 {
+            if contact.dist > gap {
                 continue;
             }
             let (other, on_c) = if pair.collider1 == c {
@@ -403,7 +508,7 @@ impl CraneWorld {
             };
             if keep(col.user_data) {
                 let point = mine.position().transform_point(on_c).as_dvec3();
-                return Some((col.user_data, point));
+                return Some((col.user_data, point, contact.dist));
             }
         }
         None

@@ -343,7 +343,7 @@ const statusEl = document.getElementById("status");
 function status(ep, s, hit) {
   const parts = [];
   const cls = ep.success ? "good" : "bad";
-  parts.push(`<b>${esc(ep.planner)}</b> on ${esc(ep.scenario)}, episode ${ep.episode}: <span class="${cls}">${esc(ep.outcome)}${ep.reached ? (ep.placed ? ", placed" : ", not placed") : ""}</span>`);
+  parts.push(`<b>${esc(ep.planner)}</b> on ${esc(ep.scenario)}, episode ${ep.episode}: <span class="${cls}">${esc(ep.outcome)}${ep.reached ? (ep.set_down ? ", set down" : ep.placed ? ", placed" : ", neither placed nor set down") : ""}</span>`);
   if (ep.detail) parts.push(esc(ep.detail));
   if (ep.collision) {
     const c = ep.collision;

@@ -66,7 +66,7 @@ def bench(
     episodes: int | None = None,
     seed: int | None = None,
     threads: int | None = None,
-    criterion: str = "place",
+    criterion: str = "set-down",
     overrides: Sequence[str] | None = None,
     out: str | os.PathLike | None = None,
 ) -> BenchResult:
@@ -75,8 +75,10 @@ def bench(
     callable from the observation vector in ``layout`` to 3 boom-tip increments in m;
     an object with a ``reset()`` method has it called before each episode) on the same
     ``episodes`` seeded targets of ``scenario`` (defaults: the scenario's episodes and
-    seed), with the harness's metrics. ``criterion`` is ``"place"`` (reached, then
-    placed) or ``"reach"`` (the paper's). With ``out``, writes ``episodes.csv`` and
+    seed), with the harness's metrics. ``criterion`` is ``"set-down"`` (reached, then
+    lowered onto the support and at rest there), ``"place"`` (the hover ending: reached,
+    then placed in the air) or ``"reach"`` (the paper's; the lift ends with a
+    set-down), as ``bench-planners --success``. With ``out``, writes ``episodes.csv`` and
     ``summary.csv`` there as ``bench-planners`` does.
     """
     ep, su = _native.bench(
