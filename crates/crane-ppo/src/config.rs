@@ -60,6 +60,12 @@ pub struct PpoConfig {
     pub norm_reward: bool,
     /// Normalised observations and scaled rewards are clipped to +-this (default: 10).
     pub clip_obs: f64,
+    /// Floor the observation normaliser's standard deviations at the environment's
+    /// least scales (the crane's: `ObsLayout::input_floor`), so that a state outside
+    /// the training distribution stays in range instead of at the clip (default: false,
+    /// as the committed models were trained).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub input_floor: bool,
     /// Stop an update's epochs early when the approximate KL exceeds this (default: none).
     pub target_kl: Option<f64>,
     /// Initial log standard deviation of the Gaussian policy (default: 0.0).
@@ -120,6 +126,7 @@ impl Default for PpoConfig {
             norm_adv: true,
             norm_reward: true,
             clip_obs: 10.0,
+            input_floor: false,
             target_kl: None,
             init_log_std: 0.0,
             hidden: vec![64, 64],

@@ -301,6 +301,10 @@ impl PpoEnv for CraneEnv {
         self.len
     }
 
+    fn input_floor(&self) -> Vec<f64> {
+        self.layout.input_floor(self.len)
+    }
+
     fn act_dim(&self) -> usize {
         TIP_ACTION_DIM
     }

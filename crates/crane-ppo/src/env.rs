@@ -36,6 +36,11 @@ pub trait PpoEnv: Send {
     /// Applies `action` (each component in `[-1, 1]`) and writes the observation after it
     /// into `obs` (the final observation when the episode ends).
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> EnvStep;
+    /// The least scale of each observation component, in its own units, for the
+    /// normaliser's floor (`[ppo] input_floor`); empty where the environment gives none.
+    fn input_floor(&self) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 /// A point in the plane that must be driven within `tolerance` of a target.

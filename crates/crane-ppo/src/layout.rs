@@ -50,6 +50,24 @@ impl ObsLayout {
         }
     }
 
+    /// The least scale of each component of a vector `len` long (its units), the floor
+    /// of the normaliser's standard deviations (`[ppo] input_floor`): 1 m for positions
+    /// and the distance (the scale of a target region: an 8 m step is then 8, not the
+    /// clip, where training saw a constant height), 0.5 for the warning bit, 0.05 rad
+    /// (about 3 degrees) for angles, 0.1 rad/s and 0.1 m/s for rates and velocities, 40
+    /// for the step count (4 s at the shipped control rate), 0.5 m for lidar ranges.
+    pub fn input_floor(self, len: usize) -> Vec<f64> {
+        // Table 1: payload position, target position, distance, warning, rope angle, step.
+        let paper = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5, 0.05, 40.0];
+        let mut out: Vec<f64> = paper.to_vec();
+        if self == ObsLayout::Extended {
+            out.extend([0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1]);
+        }
+        out.resize(len, 0.5);
+        out.truncate(len);
+        out
+    }
+
     /// Writes the vector of `obs` into `out` (its length must be [`Self::len`]).
     pub fn write(self, obs: &Observation, out: &mut [f32]) {
         out[..PAPER_OBS_LEN].copy_from_slice(&obs.paper_vector());

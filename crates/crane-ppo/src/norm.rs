@@ -19,6 +19,11 @@ pub struct RunningNorm {
     pub count: f64,
     /// Normalised values are clipped to +-this.
     pub clip: f64,
+    /// The least standard deviation each component is divided by (empty: none): a
+    /// component that hardly varies in training (a target height) is not blown up to the
+    /// clip by a value outside the training distribution.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub std_floor: Vec<f64>,
 }
 
 impl RunningNorm {
@@ -29,7 +34,20 @@ impl RunningNorm {
             var: vec![1.0; dim],
             count: 1e-4,
             clip,
+            std_floor: Vec::new(),
         }
+    }
+
+    /// With `floor` as the least standard deviation of each component (empty: none).
+    pub fn with_floor(mut self, floor: Vec<f64>) -> RunningNorm {
+        self.std_floor = floor;
+        self
+    }
+
+    /// The standard deviation component `k` is divided by.
+    fn scale(&self, k: usize) -> f64 {
+        let sd = (self.var[k] + VAR_EPS).sqrt();
+        self.std_floor.get(k).map_or(sd, |f| sd.max(*f))
     }
 
     /// Number of components.
@@ -72,7 +90,7 @@ impl RunningNorm {
         let d = self.dim();
         for (i, (o, &v)) in out.iter_mut().zip(x).enumerate() {
             let k = i % d;
-            let z = (f64::from(v) - self.mean[k]) / (self.var[k] + VAR_EPS).sqrt();
+            let z = (f64::from(v) - self.mean[k]) / self.scale(k);
             *o = z.clamp(-self.clip, self.clip) as f32;
         }
     }
@@ -91,6 +109,8 @@ impl RunningNorm {
             && self.var.iter().all(|v| v.is_finite() && *v >= 0.0)
             && self.count.is_finite()
             && self.count > 0.0
+            && (self.std_floor.is_empty() || self.std_floor.len() == self.mean.len())
+            && self.std_floor.iter().all(|f| f.is_finite() && *f > 0.0)
     }
 }
 

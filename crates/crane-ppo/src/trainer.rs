@@ -346,7 +346,12 @@ impl<E: PpoEnv> Trainer<E> {
             &device,
         );
         let optim = AdamConfig::new().init();
-        let obs_norm = RunningNorm::new(obs_dim, cfg.clip_obs);
+        let floor = if cfg.input_floor {
+            envs.first().map(PpoEnv::input_floor).unwrap_or_default()
+        } else {
+            Vec::new()
+        };
+        let obs_norm = RunningNorm::new(obs_dim, cfg.clip_obs).with_floor(floor);
         let rew = cfg
             .norm_reward
             .then(|| RewardScaler::new(cfg.n_envs, cfg.gamma, cfg.clip_obs));
