@@ -144,12 +144,12 @@ pub struct Env {
     contact_point: Option<DVec3>,
     /// The payload's first touchdown on its support, once it has touched down.
     touchdown: Option<Touch>,
-    /// The height of the support's top under the target: the bottom of the payload at its
-    /// resting pose (m).
-    support_top_z: f64,
-    /// The payload's motion before each physics substep of the last
+    /// The payload's resting pose below the target and its yaw
+    /// (`Scenario::rest_for`), found when first asked for in the episode.
+    rest: Option<(DVec3, f64)>,
+    /// The payload centre's height before each physics substep of the last
     /// [`LANDING_PERIODS`] control periods, oldest first.
-    recent_motion: VecDeque<crate::world::PayloadMotion>,
+    recent_z: VecDeque<f64>,
     /// The contact with the support that was too fast or outside the target region,
     /// when one ended the episode.
     impact: Option<Touch>,
@@ -187,8 +187,8 @@ impl Env {
             settling: false,
             contact_point: None,
             touchdown: None,
-            support_top_z: f64::NEG_INFINITY,
-            recent_motion: VecDeque::new(),
+            rest: None,
+            recent_z: VecDeque::new(),
             impact: None,
         };
         env.start(task, &q);
@@ -243,9 +243,9 @@ impl Env {
         self.settling = false;
         self.contact_point = None;
         self.touchdown = None;
-        self.support_top_z = s.rest_for(self.task.target).0.z - s.payload.radius_m;
+        self.rest = None;
         self.impact = None;
-        self.recent_motion.clear();
+        self.recent_z.clear();
         self.measure();
     }
 
@@ -332,10 +332,11 @@ impl Env {
                 w.advance(dt);
                 self.world.apply_wind(w, &s);
             }
-            if self.recent_motion.len() == (LANDING_PERIODS * substeps) as usize {
-                self.recent_motion.pop_front();
+            if self.recent_z.len() == (LANDING_PERIODS * substeps) as usize {
+                self.recent_z.pop_front();
             }
-            self.recent_motion.push_back(self.world.payload_motion());
+            self.recent_z
+                .push_back(self.world.pos(self.world.payload).z);
             self.world.step();
             self.time_s += dt;
             let tip = self.world.tip();
@@ -361,7 +362,7 @@ impl Env {
                 // The fastest descent of the payload's centre over one control period
                 // within the last LANDING_PERIODS.
                 let k = substeps as usize;
-                let z: Vec<f64> = self.recent_motion.iter().map(|m| m.com.z).collect();
+                let z = self.recent_z.make_contiguous();
                 let speed = (k..z.len())
                     .map(|i| (z[i - k] - z[i]).max(0.0) / (k as f64 * dt))
                     .fold(0.0, f64::max);
@@ -369,7 +370,7 @@ impl Env {
                     time_s: self.time_s,
                     speed_m_s: speed,
                     outside_m: outside_region(&s.target, self.world.pos(self.world.payload)),
-                    below_top_m: (self.support_top_z - point.z).max(0.0),
+                    below_top_m: (self.rest().0.z - s.payload.radius_m - point.z).max(0.0),
                 };
                 let ok = touch.speed_m_s <= s.success.max_touchdown_speed_m_s
                     && touch.outside_m <= s.success.placement_tol_m
@@ -451,6 +452,14 @@ impl Env {
     /// (world, m); `None` while no collision has ended it.
     pub fn contact_point(&self) -> Option<DVec3> {
         self.contact_point
+    }
+
+    /// The payload's resting pose below the task's target and its yaw
+    /// (`Scenario::rest_for`, found once per episode).
+    pub fn rest(&mut self) -> (DVec3, f64) {
+        *self
+            .rest
+            .get_or_insert_with(|| self.scenario.rest_for(self.task.target))
     }
 
     /// The payload's first touchdown on its support (a slow contact over the target

@@ -60,7 +60,7 @@ pub use runner::{
     EpisodeMetrics, EpisodeSummary, Placement, RunOptions, SetDown, TraceRow, TraceSample,
     run_episode, run_task,
 };
-pub use world::{Contact, CraneWorld, LoadPart, PayloadMotion};
+pub use world::{Contact, CraneWorld, LoadPart};
 
 /// Physics settings of the simulation (not part of the task: they do not change what
 /// is simulated, only how accurately and how fast).

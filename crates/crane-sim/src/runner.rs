@@ -372,7 +372,7 @@ pub fn run_episode(env: &mut Env, ctrl: &mut dyn Controller, opts: RunOptions) -
             Ending::SetDown => {
                 let touchdown = env.touchdown();
                 let ok = w.ended_by.is_none() && touchdown.is_some() && w.since.is_some();
-                let (rest, _) = env.scenario().rest_for(env.task().target);
+                let (rest, _) = env.rest();
                 s.set_down = Some(SetDown {
                     set_down: ok,
                     time_s: if ok { w.since } else { None },
@@ -543,7 +543,7 @@ fn set_down(
     let s = std::sync::Arc::clone(env.scenario());
     let spec = s.success;
     let period = s.limits.control_period_s;
-    let (rest, yaw) = s.rest_for(env.task().target);
+    let (rest, yaw) = env.rest();
     let reach_t = start.1.time_s;
     let steps = ((spec.set_down_window_s + spec.settle_s) / period - 1e-9)
         .ceil()

@@ -63,24 +63,6 @@ pub struct Contact<'a> {
 /// actual contact can be a collision.
 pub const SUPPORT_GAP_M: f32 = 0.005;
 
-/// The payload's rigid motion at one instant (world, SI units).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PayloadMotion {
-    /// Centre of mass (m).
-    pub com: DVec3,
-    /// Linear velocity of the centre of mass (m/s).
-    pub linvel: DVec3,
-    /// Angular velocity (rad/s).
-    pub angvel: DVec3,
-}
-
-impl PayloadMotion {
-    /// The velocity of the payload's material point at `point` (m/s).
-    pub fn point_vel(&self, point: DVec3) -> DVec3 {
-        self.linvel + self.angvel.cross(point - self.com)
-    }
-}
-
 /// The rapier world of one episode and the handles of its parts.
 pub struct CraneWorld {
     /// Sets and pipeline (public for inspection and tests).
@@ -429,16 +411,6 @@ impl CraneWorld {
             .map_or("unknown", |s| s.as_str())
     }
 
-    /// The payload's motion now: its centre of mass, linear and angular velocity.
-    pub fn payload_motion(&self) -> PayloadMotion {
-        let b = &self.world.bodies[self.payload];
-        PayloadMotion {
-            com: b.center_of_mass().as_dvec3(),
-            linvel: b.linvel().as_dvec3(),
-            angvel: b.angvel().as_dvec3(),
-        }
-    }
-
     /// The sling's pull on the payload in the last physics step: the vertical component
     /// of the force of the hook-payload joint on the payload (N, upward positive; its
     /// weight when it hangs still, about 0 when its support carries it).
@@ -464,22 +436,13 @@ impl CraneWorld {
     /// The `user_data` of a collider in contact with `c` that `keep` accepts, and the
     /// deepest contact point on `c` (world, m).
     fn touching(&self, c: ColliderHandle, keep: impl Fn(u128) -> bool) -> Option<(u128, DVec3)> {
-        self.within(c, 0.0, keep)
+        self.within_gap(c, 0.0, keep).map(|(id, p, _)| (id, p))
     }
 
-    /// [`Self::touching`] for contacts closer than `gap` (m): the solver's speculative
-    /// contacts hold a body that comes down slowly a hair above what it lands on, so a
-    /// landing is seen within a small gap, before the solver has slowed the body.
-    fn within(
-        &self,
-        c: ColliderHandle,
-        gap: f32,
-        keep: impl Fn(u128) -> bool,
-    ) -> Option<(u128, DVec3)> {
-        self.within_gap(c, gap, keep).map(|(id, p, _)| (id, p))
-    }
-
-    /// [`Self::within`] with the contact's distance (m; at most 0 when touching).
+    /// [`Self::touching`] for contacts closer than `gap` (m), with the contact's distance
+    /// (at most 0 when touching): the solver's speculative contacts hold a body that
+    /// comes down slowly a hair above what it lands on, so a landing is seen within a
+    /// small gap, before the solver has slowed the body.
     fn within_gap(
         &self,
         c: ColliderHandle,
